@@ -1,0 +1,5 @@
+import sys
+
+from babi.cli import main
+
+sys.exit(main())

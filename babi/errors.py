@@ -1,0 +1,45 @@
+"""babi's own exceptions.
+
+Every failure a user can cause (a bad code, a broken motion file, a dead link) is one of
+these, with a message that names what was wrong, so callers can catch `BabiError` and
+report it without a traceback.
+"""
+
+from __future__ import annotations
+
+
+class BabiError(Exception):
+    """Base of every error babi raises on purpose."""
+
+
+class ProtocolError(BabiError):
+    """A motor code that is not six valid characters."""
+
+    def __init__(self, message: str, *, text: str = "", position: int | None = None) -> None:
+        super().__init__(message)
+        self.text = text
+        self.position = position
+
+
+class MotionError(BabiError):
+    """A motion that cannot be loaded or played."""
+
+
+class MotionLoadError(MotionError):
+    """A motion definition that fails validation; the message names file, motion, step, field."""
+
+
+class UnknownMotionError(MotionError):
+    """A motion name that is not in the library."""
+
+
+class TransportError(BabiError):
+    """The link to the body failed (cannot open, write failed, link lost)."""
+
+
+class LinkLostError(TransportError):
+    """An open link went away (serial EOF, BLE disconnect, write error)."""
+
+
+class ConfigError(BabiError):
+    """A config file or value that is wrong; the message names the key and the file."""
