@@ -1,0 +1,123 @@
+"""The serial line to the chip (USB adapter, HC-05 over rfcomm, or the emulator's pty)."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+from dataclasses import dataclass
+
+import serial
+import serial_asyncio
+
+from babi.errors import LinkLostError, TransportError
+from babi.protocol import MotorCode
+from babi.transport import LostCallback, ensure_code
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, slots=True)
+class SerialConfig:
+    port: str
+    baudrate: int = 9600
+    """The chip's UART runs 9600 8N1 (thesis 3.3); a pty ignores the rate."""
+    open_timeout_s: float = 5.0
+
+
+class SerialTransport:
+    def __init__(self, config: SerialConfig | str) -> None:
+        self.config = SerialConfig(config) if isinstance(config, str) else config
+        self._reader: asyncio.StreamReader | None = None
+        self._writer: asyncio.StreamWriter | None = None
+        self._watch: asyncio.Task[None] | None = None
+        self._lost: LostCallback | None = None
+        self._closing = False
+
+    @property
+    def name(self) -> str:
+        return f"serial:{self.config.port}"
+
+    @property
+    def is_connected(self) -> bool:
+        return self._writer is not None and not self._writer.is_closing()
+
+    async def open(self) -> None:
+        await self.close()
+        self._closing = False
+        try:
+            async with asyncio.timeout(self.config.open_timeout_s):
+                self._reader, self._writer = await serial_asyncio.open_serial_connection(
+                    url=self.config.port, baudrate=self.config.baudrate,
+                    bytesize=serial.EIGHTBITS, parity=serial.PARITY_NONE, stopbits=serial.STOPBITS_ONE,
+                )
+        except (serial.SerialException, OSError, TimeoutError) as exc:
+            raise TransportError(_explain_open_error(self.config.port, exc)) from None
+        self._watch = asyncio.create_task(self._watch_reads(), name=f"babi-serial-watch-{self.config.port}")
+
+    async def send(self, code: MotorCode) -> None:
+        data = ensure_code(code)
+        writer = self._writer
+        if writer is None or writer.is_closing():
+            raise LinkLostError(f"serial port {self.config.port} is not open")
+        try:
+            writer.write(data)
+            await writer.drain()
+        except (serial.SerialException, OSError, ConnectionError) as exc:
+            self._mark_lost(exc)
+            raise LinkLostError(f"serial port {self.config.port}: write failed: {exc}") from None
+
+    async def close(self) -> None:
+        self._closing = True
+        if self._watch is not None:
+            self._watch.cancel()
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await self._watch
+            self._watch = None
+        if self._writer is not None:
+            with contextlib.suppress(Exception):
+                self._writer.close()
+            self._writer = None
+            self._reader = None
+
+    def set_lost_callback(self, callback: LostCallback | None) -> None:
+        self._lost = callback
+
+    async def _watch_reads(self) -> None:
+        """Read (and drop) what the chip says back; EOF or an error is a lost link."""
+        assert self._reader is not None
+        error: BaseException | None = None
+        try:
+            while True:
+                data = await self._reader.read(256)
+                if not data:
+                    break
+                log.debug("chip says %r", data)
+        except asyncio.CancelledError:
+            raise
+        except Exception as exc:
+            error = exc
+        if not self._closing:
+            self._mark_lost(error or LinkLostError(f"serial port {self.config.port} closed (EOF)"))
+
+    def _mark_lost(self, exc: BaseException | None) -> None:
+        if self._writer is None:
+            return
+        with contextlib.suppress(Exception):
+            self._writer.close()
+        self._writer = None
+        log.warning("serial link %s lost: %s", self.config.port, exc)
+        if self._lost is not None and not self._closing:
+            self._lost(exc)
+
+
+def _explain_open_error(port: str, exc: BaseException) -> str:
+    text = str(exc)
+    if isinstance(exc, TimeoutError):
+        return f"serial port {port}: timed out opening it"
+    if "Permission denied" in text or getattr(exc, "errno", None) == 13:
+        return (f"serial port {port}: permission denied; add the user to the 'dialout' group "
+                f"(sudo usermod -aG dialout $USER, then log in again)")
+    if "No such file" in text or "could not open port" in text:
+        return f"serial port {port}: no such device; check the cable and transport.serial.port (or --port)"
+    return f"serial port {port}: cannot open: {text}"
