@@ -18,6 +18,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from babi.chat.backend import ChatConfig
+from babi.speech.engines import AudioConfig, SpeechConfig
 from babi.errors import ConfigError
 
 
@@ -127,57 +129,6 @@ class MotionConfig:
 
 
 @dataclass(frozen=True)
-class ChatConfig:
-    backend: str = "builtin"
-    """builtin, openai, ollama, or one a plugin registers."""
-    base_url: str = ""
-    model: str = ""
-    api_key_env: str = ""
-    """Name of the environment variable that holds the API key (never the key itself)."""
-    timeout_s: float = 8.0
-    history_turns: int = 6
-    persona: str = ""
-    """System prompt; empty: babi's own short-answer persona."""
-
-    def __post_init__(self) -> None:
-        _positive("chat.timeout_s", self.timeout_s)
-        if self.history_turns < 0:
-            raise ConfigError(f"chat.history_turns must be >= 0, got {self.history_turns}")
-        if self.api_key_env and not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", self.api_key_env):
-            raise ConfigError(
-                "chat.api_key_env must be the NAME of an environment variable (e.g. OPENAI_API_KEY), "
-                "not the key itself"
-            )
-
-
-@dataclass(frozen=True)
-class SpeechConfig:
-    engine: Literal["auto", "pyttsx3", "wav", "null"] = "auto"
-    """auto: pyttsx3 if espeak-ng is installed, else text only."""
-    voice: str = ""
-    rate: int = 170
-    wav_dir: str = ""
-    """For engine = "wav": where each utterance is written."""
-    player: Literal["auto", "aplay", "null"] = "auto"
-    """Plays the motions' audio tracks (sing, dance)."""
-    speak_stop: bool = False
-    """Say something after "stop"; off, because silence is what stop means."""
-
-    def __post_init__(self) -> None:
-        _one_of("speech.engine", self.engine, ("auto", "pyttsx3", "wav", "null"))
-        _one_of("speech.player", self.player, ("auto", "aplay", "null"))
-        _positive("speech.rate", self.rate)
-
-
-@dataclass(frozen=True)
-class CommandEntry:
-    phrases: tuple[str, ...] = ()
-    reply: str = ""
-    motion: str = ""
-    """Motion to play; empty: none. The special command name "stop" stops everything."""
-
-
-@dataclass(frozen=True)
 class Config:
     daemon: DaemonConfig = field(default_factory=DaemonConfig)
     transport: TransportConfig = field(default_factory=TransportConfig)
@@ -185,8 +136,10 @@ class Config:
     motion: MotionConfig = field(default_factory=MotionConfig)
     chat: ChatConfig = field(default_factory=ChatConfig)
     speech: SpeechConfig = field(default_factory=SpeechConfig)
-    commands: dict[str, dict[str, CommandEntry]] = field(default_factory=dict)
-    """commands.LANG.NAME = { phrases, reply, motion }: adds or overrides commands."""
+    audio: AudioConfig = field(default_factory=AudioConfig)
+    commands: dict[str, Any] = field(default_factory=dict)
+    """commands.NAME = { phrases, reply, motion, preempt, stop }: adds or overrides commands
+    (checked by `babi.intents.commands_from_config`)."""
     plugins: dict[str, dict[str, Any]] = field(default_factory=dict)
     """plugins.NAME = { ... }: free-form settings handed to that plugin."""
     voice: dict[str, Any] = field(default_factory=dict)
@@ -220,11 +173,30 @@ def parse_config(text: str, *, source: str = "<string>", base_dir: Path | None =
     locator = _Locator(text, source)
     try:
         values = _build_fields(Config, data, "", locator, skip={"source", "base_dir"})
+        _check_chat(values.get("chat", ChatConfig()), locator)
+        if "commands" in values:
+            from babi.intents import commands_from_config
+
+            try:
+                commands_from_config(values["commands"], source=source)
+            except ConfigError as exc:
+                name = str(exc).split("commands.", 1)[-1].split(" ", 1)[0].split(".", 1)[0].rstrip(":")
+                raise ConfigError(f"{locator.where('commands.' + name)}: {str(exc).split(': ', 1)[-1]}") from None
         return Config(**values, source=source, base_dir=base_dir or Path.cwd())
     except ConfigError:
         raise
     except (TypeError, ValueError) as exc:  # pragma: no cover - a dataclass bug, not user input
         raise ConfigError(f"{source}: {exc}") from None
+
+
+def _check_chat(chat: ChatConfig, locator: _Locator) -> None:
+    if chat.timeout_s <= 0:
+        raise locator.error("chat.timeout_s", f"must be > 0, got {chat.timeout_s}")
+    if chat.history_turns < 0:
+        raise locator.error("chat.history_turns", f"must be >= 0, got {chat.history_turns}")
+    if chat.api_key_env and not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", chat.api_key_env):
+        raise locator.error("chat.api_key_env", "must be the NAME of an environment variable (e.g. "
+                            "OPENAI_API_KEY), never the key itself")
 
 
 class _Locator:
@@ -307,7 +279,7 @@ def _convert(hint: Any, value: Any, key: str, locator: _Locator) -> Any:
             except ConfigError:
                 continue
         raise locator.error(key, f"has the wrong type ({_kind(value)})")
-    if hint is Any:
+    if hint is Any or hint is object:
         return value
     if hint is bool:
         if not isinstance(value, bool):

@@ -172,6 +172,14 @@ class MotionScheduler:
         if not was_running:
             await self._send_stop()
 
+    async def abort(self, *, reason: str) -> None:
+        """Abort everything without a stop of its own (the link is gone; see `LinkSupervisor`)."""
+        await self._abort_all(reason=reason)
+
+    async def send_stop(self) -> None:
+        """Send ``00000+`` now; a failure raises (the link supervisor's first code after a connect)."""
+        await self._send(STOP, run=None, scheduled=None)
+
     # --- internals --------------------------------------------------------------------
 
     async def _abort_all(self, *, reason: str) -> bool:

@@ -1,0 +1,84 @@
+"""The body as the rest of babi sees it: a motion library, a scheduler and a supervised link."""
+
+from __future__ import annotations
+
+import random
+from typing import Any
+
+from babi.config import Config
+from babi.errors import ConfigError
+from babi.events import EventBus
+from babi.link import Backoff, LinkSupervisor
+from babi.motions import MotionLibrary
+from babi.scheduler import AudioPlayer, MotionRun, MotionScheduler, Policy, SchedulerConfig
+from babi.transport import Transport
+
+TransportFactory = Any
+"""``factory(config: Config) -> Transport``; plugins register more by name."""
+
+
+class Body:
+    def __init__(
+        self,
+        transport: Transport,
+        motions: MotionLibrary,
+        bus: EventBus,
+        *,
+        player: AudioPlayer | None = None,
+        scheduler_config: SchedulerConfig | None = None,
+        backoff: Backoff | None = None,
+        rng: random.Random | None = None,
+    ) -> None:
+        self.transport = transport
+        self.motions = motions
+        self.bus = bus
+        self.scheduler = MotionScheduler(transport, bus=bus, player=player, config=scheduler_config)
+        self.link = LinkSupervisor(transport, self.scheduler, bus, backoff=backoff, rng=rng)
+
+    async def start(self) -> None:
+        await self.scheduler.start()
+        await self.link.start()
+
+    async def close(self) -> None:
+        try:
+            await self.scheduler.close()
+        finally:
+            await self.link.close()
+
+    @property
+    def body_connected(self) -> bool:
+        return self.link.connected
+
+    async def play_motion(self, name: str) -> MotionRun:
+        return await self.scheduler.play(self.motions[name])
+
+    async def stop_motion(self) -> None:
+        await self.scheduler.stop()
+
+    def status(self) -> dict[str, object]:
+        current = self.scheduler.current
+        status: dict[str, object] = {
+            "link": self.link.status(),
+            "motion": current.motion.name if current else None,
+            "queued": self.scheduler.queued,
+            "last_code": str(self.scheduler.last_code) if self.scheduler.last_code else None,
+        }
+        state = getattr(self.transport, "state", None)
+        if callable(state):
+            status["emulator"] = state()
+        return status
+
+
+def scheduler_config(config: Config) -> SchedulerConfig:
+    return SchedulerConfig(
+        keepalive_s=config.motion.keepalive_s,
+        policy=Policy(config.motion.policy),
+        max_queue=config.motion.max_queue,
+    )
+
+
+def backoff(config: Config) -> Backoff:
+    link = config.transport.link
+    if link.backoff_max_s < link.backoff_initial_s:
+        raise ConfigError("transport.link.backoff_max_s must be >= transport.link.backoff_initial_s")
+    return Backoff(initial_s=link.backoff_initial_s, max_s=link.backoff_max_s, jitter=link.backoff_jitter)

@@ -1,0 +1,110 @@
+"""`babi run`, and `babi say|status|stop`, which talk to the running daemon."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import dataclasses
+import json
+import logging
+import sys
+from pathlib import Path
+
+from babi.client import request
+from babi.config import load_config, socket_path
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    run = subparsers.add_parser("run", help="run the daemon (in a terminal or as the systemd service)")
+    run.add_argument("--config", type=Path, help="config file (default: embedded defaults; see config.toml)")
+    run.add_argument("--socket", help="control socket path (default: $BABI_SOCKET, the runtime dir)")
+    run.add_argument("--port", help="serial port of the body; sets transport.kind = serial")
+    run.add_argument("--emulator-log", type=Path, metavar="FILE",
+                     help="write the in-process emulator's frame log (JSON lines) to FILE")
+    run.set_defaults(func=_run)
+
+    say = subparsers.add_parser("say", help="tell the running daemon an utterance and print BaBi's reply")
+    say.add_argument("text", nargs="+", help="what you say, e.g. open")
+    say.add_argument("--json", action="store_true", help="print the whole reply as JSON")
+    _client_args(say)
+    say.set_defaults(func=_say)
+
+    status = subparsers.add_parser("status", help="show the running daemon's state")
+    status.add_argument("--json", action="store_true")
+    _client_args(status)
+    status.set_defaults(func=_status)
+
+    stop = subparsers.add_parser("stop", help="stop the body's motion and BaBi's speech now")
+    _client_args(stop)
+    stop.set_defaults(func=_stop)
+
+
+def _client_args(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--socket", help="control socket path (default: $BABI_SOCKET, the runtime dir)")
+    parser.add_argument("--config", type=Path, help="config file, for daemon.socket")
+    parser.add_argument("--timeout", type=float, default=30.0, help="seconds to wait for the answer")
+
+
+def _socket(args: argparse.Namespace) -> Path:
+    return socket_path(load_config(args.config), args.socket)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from babi.daemon import Daemon
+
+    config = load_config(args.config)
+    level = getattr(logging, config.daemon.log_level.upper())
+    logging.getLogger().setLevel(min(level, logging.getLogger().level or level))
+    if args.port:
+        transport = dataclasses.replace(config.transport, kind="serial",
+                                        serial=dataclasses.replace(config.transport.serial, port=args.port))
+        config = dataclasses.replace(config, transport=transport)
+    daemon = Daemon(config, socket=socket_path(config, args.socket), emulator_log=args.emulator_log)
+    asyncio.run(daemon.run())
+    return 0
+
+
+def _call(args: argparse.Namespace, payload: dict) -> dict:
+    return asyncio.run(request(_socket(args), payload, timeout=args.timeout))
+
+
+def _say(args: argparse.Namespace) -> int:
+    reply = _call(args, {"type": "say", "text": " ".join(args.text)})
+    if args.json:
+        print(json.dumps(reply, ensure_ascii=False))
+    elif reply.get("ok"):
+        print(reply.get("reply") or f"({reply.get('command') or 'no answer'})")
+    if not reply.get("ok"):
+        print(f"babi: {reply.get('error')}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _status(args: argparse.Namespace) -> int:
+    reply = _call(args, {"type": "status"})
+    if not reply.get("ok"):
+        print(f"babi: {reply.get('error')}", file=sys.stderr)
+        return 1
+    if args.json:
+        print(json.dumps(reply, ensure_ascii=False, indent=2))
+        return 0
+    body = reply["body"]
+    link = body["link"]
+    print(f"babi {reply['version']} (pid {reply['pid']}, up {reply['uptime_s']:.0f} s) on {reply['socket']}")
+    print(f"body:   {link['transport']} {link['state']}{' - ' + link['detail'] if link['detail'] else ''}")
+    print(f"motion: {body['motion'] or 'idle'} (last code {body['last_code'] or '-'}, {body['queued']} queued)")
+    print(f"speech: {reply['speech']['engine']}{' (speaking)' if reply['speech']['speaking'] else ''}")
+    print(f"chat:   {reply['chat']['backend']}")
+    for plugin in reply["plugins"]:
+        mark = "ok" if plugin["loaded"] else f"FAILED: {plugin['error']}"
+        print(f"plugin: {plugin['name']} ({mark})")
+    return 0
+
+
+def _stop(args: argparse.Namespace) -> int:
+    reply = _call(args, {"type": "stop"})
+    if not reply.get("ok"):
+        print(f"babi: {reply.get('error')}", file=sys.stderr)
+        return 1
+    print("stopped")
+    return 0

@@ -1,0 +1,284 @@
+"""The babi daemon: one event loop that hears, understands, answers and moves the body.
+
+`Daemon` is the composition root. It builds each part from config (plugins, motion library,
+commands, transport, body, speech, chat, the control socket), starts them in dependency
+order and stops them in reverse, so that whatever ends the process - SIGTERM, SIGINT, a
+fatal error - the motors are stopped, speech is cut and the socket file is removed.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import os
+import signal
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import httpx
+
+from babi import __version__
+from babi.body import Body, backoff, scheduler_config
+from babi.chat.backend import ChatBackend
+from babi.chat.registry import create_backend
+from babi.config import Config, socket_path
+from babi.control import ControlServer, require_str
+from babi.errors import BabiError, ConfigError
+from babi.events import EventBus
+from babi.intents import DEFAULT_COMMANDS, IntentMatcher, commands_from_config, merge_commands
+from babi.motions import MotionLibrary
+from babi.notify import SystemdNotifier
+from babi.pipeline import BODY_NOT_CONNECTED, ChatStage, IntentStage, Speaker, SpeechStage
+from babi.plugins import PluginManager
+from babi.scheduler import AudioPlayer
+from babi.speech.engines import create_player, create_speaker, start_speaker
+from babi.transport import Transport
+
+log = logging.getLogger(__name__)
+
+
+class Daemon:
+    def __init__(
+        self,
+        config: Config,
+        *,
+        socket: Path | None = None,
+        transport: Transport | None = None,
+        speaker: Speaker | None = None,
+        player: AudioPlayer | None = None,
+        emulator_log: Path | None = None,
+        notifier: SystemdNotifier | None = None,
+    ) -> None:
+        self.config = config
+        self.socket_path = socket or socket_path(config)
+        self.bus = EventBus()
+        self.notifier = notifier or SystemdNotifier()
+        self.plugins = PluginManager()
+        self._transport_override = transport
+        self._speaker_override = speaker
+        self._player_override = player
+        self._emulator_log = emulator_log
+        self._tasks: list[asyncio.Task[None]] = []
+        self._closers: list[Callable[[], Any]] = []
+        self._stopped = asyncio.Event()
+        self.started_at = time.time()
+        self.body: Body | None = None
+        self.speech: SpeechStage | None = None
+        self.intents: IntentStage | None = None
+        self.chat_backend: ChatBackend | None = None
+        self.control: ControlServer | None = None
+
+    # --- lifecycle --------------------------------------------------------------------
+
+    async def start(self) -> None:
+        try:
+            await self._start()
+        except BaseException:
+            await self.close()
+            raise
+
+    async def _start(self) -> None:
+        config = self.config
+        self.plugins.load_all(
+            [config.resolve(d) for d in config.daemon.plugin_dirs],
+            settings=config.plugins,
+            disabled=config.daemon.disabled_plugins,
+        )
+        motions = MotionLibrary.builtin()
+        self.plugins.add_motions_to(motions)
+        for path in config.motion.files:
+            motions.load_file(config.resolve(path))
+        commands = merge_commands(
+            DEFAULT_COMMANDS,
+            self.plugins.registry.commands,
+            commands_from_config(config.commands, source=config.source),
+        )
+        for command in commands:
+            if command.motion is not None:
+                try:
+                    motions[command.motion]
+                except BabiError as exc:
+                    raise ConfigError(f"command {command.name!r} plays an unknown motion: {exc}") from None
+        matcher = IntentMatcher(commands, language=config.daemon.language)
+
+        speaker = self._speaker_override or await start_speaker(create_speaker(config.speech))
+        self._closers.append(speaker.stop)
+        player = self._player_override or create_player(config.audio)
+
+        transport = self._transport_override or self._make_transport()
+        self.body = Body(
+            transport, motions, self.bus, player=player,
+            scheduler_config=scheduler_config(config), backoff=backoff(config),
+        )
+        await self.body.start()
+        self._closers.append(self.body.close)
+
+        self.speech = SpeechStage(speaker, self.bus)
+        self._spawn(self.speech.run(), "speech")
+        self._closers.append(self.speech.interrupt)
+
+        http = httpx.AsyncClient(timeout=config.chat.timeout_s)
+        self._closers.append(http.aclose)
+        self.chat_backend = create_backend(config.chat, http)
+        self._closers.append(self.chat_backend.aclose)
+        chat = ChatStage(
+            self.chat_backend,
+            skills=self.plugins.registry.skills,
+            history_turns=config.chat.history_turns,
+            on_reply=lambda utterance, text: self.intents.finish(utterance, text) if self.intents else None,
+            maxsize=max(1, config.daemon.max_pending // 2),
+        )
+        self.intents = IntentStage(
+            matcher, motions, self.body, self.speech, chat, self.bus,
+            language=config.daemon.language,
+            maxsize=config.daemon.max_pending,
+        )
+        self._spawn(chat.run(), "chat")
+        self._spawn(self.intents.run(), "intents")
+
+        self.control = ControlServer(
+            self.socket_path,
+            {"say": self._on_say, "stop": self._on_stop, "status": self._on_status, "motion": self._on_motion},
+            group=config.daemon.socket_group,
+        )
+        await self.control.start()
+        self._closers.append(self.control.close)
+        await self.notifier.ready(status=f"listening on {self.socket_path}")
+        log.info("babi %s ready: socket %s, body %s, speech %s, chat %s", __version__, self.socket_path,
+                 transport.name, getattr(speaker, "name", "?"), getattr(self.chat_backend, "name", "?"))
+
+    async def close(self) -> None:
+        """Stop in reverse order of start; every step runs even if one before it failed."""
+        await self.notifier.stopping()
+        for closer in reversed(self._closers):
+            try:
+                await closer()
+            except Exception:
+                log.exception("error while shutting down %s", closer)
+        self._closers.clear()
+        for task in self._tasks:
+            task.cancel()
+        await asyncio.gather(*self._tasks, return_exceptions=True)
+        self._tasks.clear()
+        self._stopped.set()
+
+    async def run(self) -> None:
+        """Start, serve until SIGTERM/SIGINT (or `request_shutdown`), then close."""
+        loop = asyncio.get_running_loop()
+        shutdown = asyncio.Event()
+        self._shutdown = shutdown
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            loop.add_signal_handler(sig, shutdown.set)
+        try:
+            await self.start()
+            await shutdown.wait()
+            log.info("shutting down")
+        finally:
+            for sig in (signal.SIGTERM, signal.SIGINT):
+                loop.remove_signal_handler(sig)
+            await self.close()
+
+    def request_shutdown(self) -> None:
+        shutdown = getattr(self, "_shutdown", None)
+        if shutdown is not None:
+            shutdown.set()
+
+    def _spawn(self, coro: Any, name: str) -> None:
+        task = asyncio.create_task(coro, name=f"babi-{name}")
+        task.add_done_callback(self._stage_ended)
+        self._tasks.append(task)
+
+    def _stage_ended(self, task: asyncio.Task[None]) -> None:
+        if task.cancelled():
+            return
+        exc = task.exception()
+        if exc is not None:
+            log.critical("stage %s died: %r; shutting down so systemd can restart babi", task.get_name(), exc,
+                         exc_info=exc)
+            self.request_shutdown()
+
+    def _make_transport(self) -> Transport:
+        config = self.config
+        kind = config.transport.kind
+        factory = self.plugins.registry.transports.get(kind)
+        if factory is not None:
+            return factory(config)
+        if kind == "serial":
+            from babi.transport.serial import SerialConfig, SerialTransport
+
+            if not config.transport.serial.port:
+                raise ConfigError(f"{config.source}: transport.kind is \"serial\" but transport.serial.port is empty "
+                                  "(set it, or pass --port)")
+            return SerialTransport(SerialConfig(port=config.transport.serial.port,
+                                                baudrate=config.transport.serial.baudrate))
+        if kind == "ble":
+            from babi.transport.ble import BleTransport, ble_config
+
+            return BleTransport(ble_config(config.transport.ble))
+        from babi.transport.emulator import EmulatorTransport
+        from firmware_emulator.emulator import Emulator
+        from firmware_emulator.framelog import FrameLog
+
+        log_path = self._emulator_log or (config.resolve(config.emulator.log) if config.emulator.log else None)
+        frame_log = FrameLog(log_path) if log_path else None
+        if frame_log is not None:
+            self._closers.insert(0, _sync_closer(frame_log.close))
+        return EmulatorTransport(Emulator(watchdog_s=config.emulator.watchdog_s, log=frame_log))
+
+    # --- control requests -------------------------------------------------------------
+
+    async def _on_say(self, request: dict[str, Any]) -> dict[str, Any]:
+        assert self.intents is not None
+        text = require_str(request, "text")
+        utterance = self.intents.submit(text, source=str(request.get("source", "socket")))
+        try:
+            reply = await asyncio.wait_for(asyncio.shield(utterance.reply), self.config.daemon.request_timeout_s)
+        except TimeoutError:
+            raise BabiError(f"no answer within {self.config.daemon.request_timeout_s:g} s") from None
+        return reply.as_dict()
+
+    async def _on_stop(self, request: dict[str, Any]) -> dict[str, Any]:
+        assert self.body is not None and self.speech is not None
+        await asyncio.gather(self.body.stop_motion(), self.speech.interrupt())
+        return {"stopped": True}
+
+    async def _on_motion(self, request: dict[str, Any]) -> dict[str, Any]:
+        assert self.body is not None
+        name = require_str(request, "name", max_len=200)
+        motion = self.body.motions[name]
+        if not self.body.body_connected:
+            raise BabiError(BODY_NOT_CONNECTED["en"])
+        await self.body.play_motion(motion.name)
+        return {"motion": motion.name, "duration_ms": motion.duration_ms}
+
+    async def _on_status(self, request: dict[str, Any]) -> dict[str, Any]:
+        assert self.body is not None and self.speech is not None and self.intents is not None
+        return {
+            "version": __version__,
+            "pid": os.getpid(),
+            "uptime_s": round(time.time() - self.started_at, 3),
+            "socket": str(self.socket_path),
+            "language": self.config.daemon.language,
+            "body": self.body.status(),
+            "speech": {"engine": getattr(self.speech.speaker, "name", "?"), "speaking": self.speech.speaking},
+            "chat": {"backend": getattr(self.chat_backend, "name", "?")},
+            "pending": {"utterances": self.intents.queue.qsize(), "chat": self.intents.chat.queue.qsize()},
+            "plugins": self.plugins.status(),
+            "motions": sorted(self.body.motions),
+        }
+
+
+def _sync_closer(func: Callable[[], None]) -> Callable[[], Any]:
+    async def close() -> None:
+        func()
+
+    return close
+
+
+async def serve(config: Config, **kwargs: Any) -> None:
+    daemon = Daemon(config, **kwargs)
+    with contextlib.suppress(asyncio.CancelledError):
+        await daemon.run()
