@@ -60,15 +60,20 @@ class SerialSection:
 @dataclass(frozen=True)
 class BleSection:
     address: str = ""
-    name: str = "BaBi"
-    """Advertised name to look for when no address is set."""
+    """The body's address (`babi scan` lists them); wins over `name`."""
+    name: str = ""
+    """Advertised name to look for when no address is set (an HM-10 says "HMSoft")."""
     module: Literal["hm10", "nus"] = "hm10"
     characteristic: str = ""
     """Write characteristic UUID; empty: the module's default (HM-10 FFE1, Nordic UART RX)."""
     notify_characteristic: str = ""
     write_with_response: bool = False
     scan_timeout_s: float = 10.0
-    connect_timeout_s: float = 10.0
+    connect_timeout_s: float = 20.0
+    write_timeout_s: float = 2.0
+    """A write that hangs this long counts as a lost link."""
+    adapter: str = ""
+    """BlueZ adapter (hci1); empty: the default one."""
 
     def __post_init__(self) -> None:
         _one_of("transport.ble.module", self.module, ("hm10", "nus"))

@@ -215,9 +215,13 @@ class Daemon:
             return SerialTransport(SerialConfig(port=config.transport.serial.port,
                                                 baudrate=config.transport.serial.baudrate))
         if kind == "ble":
+            from babi.events import ChipNotification
             from babi.transport.ble import BleTransport, ble_config
 
-            return BleTransport(ble_config(config.transport.ble))
+            ble = BleTransport(ble_config(config.transport.ble))
+            ble.set_notification_callback(lambda data: self.bus.publish(
+                ChipNotification(t=asyncio.get_running_loop().time(), transport=ble.name, data=bytes(data))))
+            return ble
         from babi.transport.emulator import EmulatorTransport
         from firmware_emulator.emulator import Emulator
         from firmware_emulator.framelog import FrameLog

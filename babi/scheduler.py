@@ -60,6 +60,10 @@ class SchedulerConfig:
     policy: Policy = Policy.PREEMPT
     max_queue: int = 8
     """With the queue policy, motions waiting beyond this are refused as busy."""
+    spin_s: float = 0.002
+    """The last this-many seconds before a step are waited by yielding to the loop instead
+    of sleeping: epoll rounds sleeps up to whole milliseconds, which alone would cost ~1 ms
+    per step. 0 for a virtual clock (tests), where only sleeping advances time."""
 
 
 class Outcome(enum.Enum):
@@ -255,11 +259,24 @@ class MotionScheduler:
                 return
             held = self.last_code
             if keepalive <= 0 or held is None or held.is_stop or deadline - now <= keepalive:
-                await asyncio.sleep(deadline - now)
+                await self._sleep_until(deadline)
                 return
             await asyncio.sleep(keepalive)
             if loop.time() < deadline - 1e-4:
                 await self._send(held, run=run, scheduled=None, keepalive=True)
+
+    async def _sleep_until(self, deadline: float) -> None:
+        loop = asyncio.get_running_loop()
+        spin = self.config.spin_s
+        remaining = deadline - loop.time()
+        if remaining > spin:
+            await asyncio.sleep(remaining - spin)
+        for _ in range(20_000):
+            if loop.time() >= deadline:
+                return
+            await asyncio.sleep(0)
+        # A clock that does not move while we yield is virtual: only a sleep advances it.
+        await asyncio.sleep(max(0.0, deadline - loop.time()))
 
     async def _play_audio(self, path: Path) -> None:
         try:

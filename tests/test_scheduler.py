@@ -21,7 +21,10 @@ def received(transport: EmulatorTransport) -> list[tuple[float, str]]:
     return [(round(t, 6), str(code)) for t, code in transport.emulator.frames]
 
 
-async def make(config: SchedulerConfig | None = None) -> tuple[MotionScheduler, EmulatorTransport]:
+VIRTUAL = SchedulerConfig(spin_s=0)  # only sleeping advances a virtual clock
+
+
+async def make(config: SchedulerConfig = VIRTUAL) -> tuple[MotionScheduler, EmulatorTransport]:
     transport = EmulatorTransport(Emulator(watchdog_s=2.0))
     await transport.open()
     scheduler = MotionScheduler(transport, config=config)
@@ -84,7 +87,7 @@ async def test_new_motion_preempts_by_default() -> None:
 
 
 async def test_queue_policy_plays_in_order_and_refuses_when_full() -> None:
-    scheduler, transport = await make(SchedulerConfig(policy=Policy.QUEUE, max_queue=2))
+    scheduler, transport = await make(SchedulerConfig(policy=Policy.QUEUE, max_queue=2, spin_s=0))
     loop = asyncio.get_running_loop()
     t0 = loop.time()
     runs = [await scheduler.play(LIB["come_on"]), await scheduler.play(LIB["close"])]
@@ -103,7 +106,7 @@ async def test_queue_policy_plays_in_order_and_refuses_when_full() -> None:
 
 async def test_keepalive_resends_during_long_holds_and_keeps_the_watchdog_quiet() -> None:
     hold = Motion.from_codes("hold", [("02200+", 5000)])
-    scheduler, transport = await make(SchedulerConfig(keepalive_s=1.0))
+    scheduler, transport = await make(SchedulerConfig(keepalive_s=1.0, spin_s=0))
     keepalives: list[CodeSent] = []
     scheduler.bus.add_listener(lambda e: keepalives.append(e) if e.keepalive else None, CodeSent)
     await (await scheduler.play(hold)).wait()
@@ -118,7 +121,7 @@ async def test_keepalive_resends_during_long_holds_and_keeps_the_watchdog_quiet(
 
 async def test_without_keepalive_the_emulator_watchdog_stops_a_long_hold() -> None:
     hold = Motion.from_codes("hold", [("02200+", 5000)])
-    scheduler, transport = await make(SchedulerConfig(keepalive_s=0))
+    scheduler, transport = await make(SchedulerConfig(keepalive_s=0, spin_s=0))
     await (await scheduler.play(hold)).wait()
     state = transport.state()
     assert (state["x_m"] ** 2 + state["y_m"] ** 2) ** 0.5 == pytest.approx(0.4, rel=0.06)
@@ -191,7 +194,7 @@ async def test_audio_tracks_start_with_the_motor_tracks_and_stop_at_the_end() ->
     transport = EmulatorTransport(Emulator())
     await transport.open()
     player = Player()
-    scheduler = MotionScheduler(transport, player=player)
+    scheduler = MotionScheduler(transport, player=player, config=VIRTUAL)
     started: list[float] = []
     scheduler.bus.add_listener(lambda e: started.append(e.t), MotionStarted)
     async with scheduler:
