@@ -98,7 +98,7 @@ class DaemonProcess:
 
 
 def start_daemon(tmp_path: Path, *args: str, config: str = "", env: dict[str, str] | None = None,
-                 wait: float = 30) -> DaemonProcess:
+                 wait: float = 30, wait_connected: bool = True) -> DaemonProcess:
     socket = tmp_path / "babi.sock"
     config_path = tmp_path / "config.toml"
     config_path.write_text('[speech]\nengine = "null"\n[audio]\nplayer = "null"\n' + config)
@@ -114,7 +114,9 @@ def start_daemon(tmp_path: Path, *args: str, config: str = "", env: dict[str, st
             raise AssertionError(f"daemon exited with {proc.returncode}:\n{log_path.read_text()}")
         if socket.exists():
             status = babi("status", "--json", "--socket", str(socket), env=env)
-            if status.returncode == 0 and json.loads(status.stdout)["body"]["link"]["state"] == "connected":
+            if status.returncode == 0 and (
+                not wait_connected or json.loads(status.stdout)["body"]["link"]["state"] == "connected"
+            ):
                 return DaemonProcess(proc=proc, socket=socket, log_path=log_path, env=env)
         time.sleep(0.05)
     proc.kill()

@@ -10,7 +10,7 @@ from __future__ import annotations
 import asyncio
 from collections.abc import Callable
 
-from babi.errors import LinkLostError
+from babi.errors import LinkLostError, TransportError
 from babi.protocol import MotorCode
 from babi.transport import LostCallback, ensure_code
 from firmware_emulator.emulator import Emulator
@@ -23,6 +23,7 @@ class EmulatorTransport:
         self._t0: float | None = None
         self._connected = False
         self._lost: LostCallback | None = None
+        self._refuse = 0
 
     @property
     def name(self) -> str:
@@ -40,6 +41,9 @@ class EmulatorTransport:
         return clock() - self._t0
 
     async def open(self) -> None:
+        if self._refuse > 0:
+            self._refuse -= 1
+            raise TransportError("the emulator refused the connection (fault injection)")
         self.now()
         self._connected = True
 
@@ -60,6 +64,10 @@ class EmulatorTransport:
         self._connected = False
         if self._lost is not None:
             self._lost(exc)
+
+    def refuse(self, attempts: int) -> None:
+        """Make the next `attempts` opens fail, like a body that is switched off for a while."""
+        self._refuse = attempts
 
     def state(self) -> dict[str, object]:
         """The body's state now (advances the simulation to the current loop time)."""
