@@ -58,7 +58,9 @@ class ControlServer:
         mode = 0o660 if self.group else 0o600
         old = os.umask(0o777 ^ mode)
         try:
-            self._server = await asyncio.start_unix_server(self._serve, path=str(self.path), limit=MAX_REQUEST + 1)
+            self._server = await asyncio.start_unix_server(
+                self._serve, path=str(self.path), limit=MAX_REQUEST + 1, backlog=512
+            )
         finally:
             os.umask(old)
         os.chmod(self.path, mode)

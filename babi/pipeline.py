@@ -209,11 +209,9 @@ class ChatStage:
         self.on_reply = on_reply
         self.queue: asyncio.Queue[Utterance] = asyncio.Queue(maxsize=maxsize)
 
-    def submit(self, utterance: Utterance) -> None:
-        try:
-            self.queue.put_nowait(utterance)
-        except asyncio.QueueFull:
-            raise BusyError(BUSY) from None
+    async def submit(self, utterance: Utterance) -> None:
+        """Wait for room: requests are refused at the pipeline's entry, not half way."""
+        await self.queue.put(utterance)
 
     async def answer(self, utterance: Utterance) -> str:
         assert utterance.intent is not None
@@ -303,7 +301,7 @@ class IntentStage:
         self.bus.publish(IntentMatched(t=utterance.t_intent, text=intent.text, kind=intent.kind,
                                        command=command.name if command else None))
         if command is None:
-            self.chat.submit(utterance)
+            await self.chat.submit(utterance)
             return
         if command.stop:
             await asyncio.gather(self.body.stop_motion(), self.speech.interrupt())
