@@ -10,7 +10,8 @@ from babi.errors import ConfigError
 from babi.events import EventBus
 from babi.link import Backoff, LinkSupervisor
 from babi.motions import MotionLibrary
-from babi.scheduler import AudioPlayer, MotionRun, MotionScheduler, Policy, SchedulerConfig
+from babi.scheduler import MotionRun, MotionScheduler, Policy, SchedulerConfig
+from babi.speech.player import AudioPlayer
 from babi.transport import Transport
 
 TransportFactory = Any

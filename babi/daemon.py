@@ -31,10 +31,11 @@ from babi.events import EventBus
 from babi.intents import DEFAULT_COMMANDS, IntentMatcher, commands_from_config, merge_commands
 from babi.motions import MotionLibrary
 from babi.notify import SystemdNotifier
-from babi.pipeline import BODY_NOT_CONNECTED, ChatStage, IntentStage, Speaker, SpeechStage
+from babi.pipeline import BODY_NOT_CONNECTED, ChatStage, IntentStage, SpeechStage
 from babi.plugins import PluginManager
-from babi.scheduler import AudioPlayer
 from babi.speech.engines import create_player, create_speaker, start_speaker
+from babi.speech.player import AudioPlayer
+from babi.speech.speaker import Speaker
 from babi.transport import Transport
 
 log = logging.getLogger(__name__)
@@ -239,7 +240,8 @@ class Daemon:
         text = require_str(request, "text")
         utterance = self.intents.submit(text, source=str(request.get("source", "socket")))
         try:
-            reply = await asyncio.wait_for(asyncio.shield(utterance.reply), self.config.daemon.request_timeout_s)
+            async with asyncio.timeout(self.config.daemon.request_timeout_s):
+                reply = await asyncio.shield(utterance.reply)
         except TimeoutError:
             raise BabiError(f"no answer within {self.config.daemon.request_timeout_s:g} s") from None
         return reply.as_dict()

@@ -43,3 +43,23 @@ class LinkLostError(TransportError):
 
 class ConfigError(BabiError):
     """A config file or value that is wrong; the message names the key and the file."""
+
+
+class ModelError(BabiError):
+    """A speech model that is missing, fails verification or cannot be fetched."""
+
+
+class AudioError(BabiError):
+    """An audio source that cannot be opened or read (device, PortAudio, file format)."""
+
+
+class DesignError(BabiError):
+    """A design, case base or design-store file or request that is wrong; names the file or field."""
+
+
+class ChatError(BabiError):
+    """A chat backend failed: unreachable, too slow, an HTTP error or a malformed answer."""
+
+
+class SpeechError(BabiError):
+    """A speech engine or audio player cannot run (no espeak-ng, no pyttsx3 driver, no player)."""

@@ -24,6 +24,7 @@ from babi.errors import BabiError, MotionError
 from babi.events import Event, EventBus
 from babi.intents import Intent, IntentMatcher
 from babi.motions import MotionLibrary
+from babi.speech.speaker import Speaker
 
 log = logging.getLogger(__name__)
 
@@ -108,16 +109,6 @@ class Utterance:
     reply: asyncio.Future[Reply] = field(repr=False)
     intent: Intent | None = None
     t_intent: float = 0.0
-
-
-class Speaker(Protocol):
-    """Speech output (pyttsx3, a WAV writer, nothing); `speak` returns when done or cut."""
-
-    name: str
-
-    async def speak(self, text: str) -> None: ...
-
-    async def interrupt(self) -> None: ...
 
 
 class Skill(Protocol):

@@ -16,33 +16,15 @@ import itertools
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Protocol
 
 from babi.errors import MotionError, TransportError
 from babi.events import CodeSent, EventBus, MotionAborted, MotionFinished, MotionStarted
 from babi.motions import Motion
 from babi.protocol import STOP, MotorCode
+from babi.speech.player import AudioPlayer, NullPlayer
 from babi.transport import Transport
 
 log = logging.getLogger(__name__)
-
-
-class AudioPlayer(Protocol):
-    """Plays a motion's audio track; `play` returns when the sound ends or is cancelled."""
-
-    async def play(self, path: Path) -> None: ...
-
-    async def stop(self) -> None: ...
-
-
-class NullPlayer:
-    """Plays nothing, for a body with no speaker; the motor tracks run as usual."""
-
-    async def play(self, path: Path) -> None:
-        log.debug("no audio output: not playing %s", path)
-
-    async def stop(self) -> None:
-        return None
 
 
 class Policy(enum.Enum):

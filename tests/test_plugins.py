@@ -59,3 +59,20 @@ def test_plugins_load_and_a_broken_one_is_isolated(tmp_path: Path) -> None:
         assert daemon.proc.poll() is None
     finally:
         daemon.stop()
+
+
+def test_builtin_plugins_are_loaded_and_answer_before_chat(tmp_path: Path) -> None:
+    daemon = start_daemon(tmp_path)
+    try:
+        status = json.loads(babi("status", "--json", "--socket", str(daemon.socket)).stdout)
+        loaded = {p["name"] for p in status["plugins"] if p["loaded"]}
+        assert {"smalltalk", "clock", "jokes", "motions"} <= loaded
+        assert {"nod", "look", "back_off"} <= set(status["motions"])
+        joke = json.loads(daemon.say("Tell me a joke", "--json").stdout)
+        assert joke["intent"] == "chat" and "?" in joke["reply"] and joke["reply"] != json.loads(
+            daemon.say("tell me a joke", "--json").stdout)["reply"]  # jokes rotate
+        assert json.loads(daemon.say("What time is it?", "--json").stdout)["reply"].startswith("It is ")
+        nod = json.loads(daemon.say("nod please", "--json").stdout)
+        assert nod["motion"] == "nod" and nod["reply"] == "Yes!"
+    finally:
+        daemon.stop()

@@ -152,17 +152,6 @@ class BleConfig:
                 self, "notify_characteristic", _uuid(self.notify_characteristic, "notify_characteristic")
             )
 
-    @classmethod
-    def from_mapping(cls, table: Mapping[str, Any]) -> BleConfig:
-        """Build from a parsed ``[transport.ble]`` table, refusing keys that do not exist."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(table) - known)
-        if unknown:
-            raise ConfigError(
-                f"{CONFIG_SECTION}: unknown key(s) {', '.join(unknown)} (known: {', '.join(sorted(known))})"
-            )
-        return cls(**dict(table))
-
     @property
     def preset(self) -> BleModule:
         return MODULES[self.module]

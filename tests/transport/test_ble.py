@@ -546,7 +546,7 @@ def test_config_normalizes_and_defaults():
     assert BleConfig(name="BaBi").write_uuid == HM10_CHARACTERISTIC_UUID
     assert BleConfig(name="BaBi", module="nus").write_uuid == NUS_RX_UUID
     assert BleConfig(name="BaBi").preset.service == HM10_SERVICE_UUID
-    assert BleConfig.from_mapping({"address": ROBOT, "module": "nus", "write_with_response": True}) == BleConfig(
+    assert ble_config({"address": ROBOT, "module": "nus", "write_with_response": True}) == BleConfig(
         address=ROBOT, module="nus", write_with_response=True
     )
 
@@ -587,8 +587,10 @@ def test_ble_config_from_the_loaders_section():
 
 
 def test_unknown_config_key_is_refused():
-    with pytest.raises(ConfigError, match=r"unknown key\(s\) adress .*known: adapter, address"):
-        BleConfig.from_mapping({"adress": ROBOT})
+    from babi.config import parse_config
+
+    with pytest.raises(ConfigError, match=r"transport.ble.adress: unknown key \(known keys here: adapter, address"):
+        parse_config(f'[transport.ble]\nadress = "{ROBOT}"\n')
 
 
 # --- babi scan --------------------------------------------------------------------------

@@ -1,0 +1,193 @@
+"""Intent matching: the thesis' dialogue (6.2), normalisation, longest match, negation."""
+
+from __future__ import annotations
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from babi.errors import ConfigError
+from babi.intents import (
+    DEFAULT_COMMANDS, Command, Intent, IntentMatcher, commands_from_config, merge_commands, normalize_text,
+)
+
+EN = IntentMatcher(DEFAULT_COMMANDS, language="en")
+ZH = IntentMatcher(DEFAULT_COMMANDS, language="zh")
+
+
+@pytest.mark.parametrize(
+    ("text", "command", "reply", "motion"),
+    [
+        ("Open.", "open", "Hello, I am BaBi.", "open"),
+        ("Sing please!", "sing", "Okay!", "sing"),
+        ("Dance please!", "dance", "Okay!", "dance"),
+        ("Close", "close", None, "close"),
+        ("Come on!", "come_on", None, "come_on"),
+        ("come here, BaBi", "come_on", None, "come_on"),
+        ("Can you spin?", "rotate", None, "rotation"),
+        ("Stop!", "stop", None, None),
+    ],
+)
+def test_english_commands(text, command, reply, motion):
+    intent = EN.match(text)
+    assert intent.kind == "command" and intent.is_command
+    assert intent.command.name == command
+    assert intent.reply == reply
+    assert intent.command.motion == motion
+
+
+@pytest.mark.parametrize(
+    ("text", "command", "reply"),
+    [
+        ("打开。", "open", "你好,我叫波比。"),
+        ("唱个歌吧!", "sing", "好的!"),
+        ("跳个舞吧!", "dance", "好的!"),
+        ("合上", "close", None),
+        ("关闭吧", "close", None),
+        ("过来", "come_on", None),
+        ("转圈圈", "rotate", None),
+        ("停!", "stop", None),
+        ("我想看你跳舞", "dance", "好的!"),
+        ("打 开", "open", "你好,我叫波比。"),
+    ],
+)
+def test_chinese_commands(text, command, reply):
+    intent = ZH.match(text)
+    assert intent.command is not None and intent.command.name == command
+    assert intent.reply == reply
+    assert intent.language == "zh"
+
+
+@pytest.mark.parametrize(
+    "text",
+    ["Can I chat with you?", "Are you happy?", "What is Newton's first law?", "Tell me a joke",
+     "How do I cook braised pork?", "", "   ", "!!!"],
+)
+def test_thesis_chat_lines_are_chat(text):
+    intent = EN.match(text)
+    assert intent == Intent("chat", normalize_text(text), language="en")
+    assert intent.reply is None
+
+
+@pytest.mark.parametrize("text", ["我能和你聊天吗!", "你高兴吗?", "红烧肉怎么做?", "牛顿第一定律是什么?", "说个笑话。"])
+def test_thesis_chinese_chat_lines_are_chat(text):
+    assert ZH.match(text).kind == "chat"
+
+
+@pytest.mark.parametrize(
+    "text",
+    ["don't open", "Do not open!", "never open the box", "Don\u2019t open", "dont open", "please don't stop",
+     "never ever spin", "do not you dare... no: do not dance"],
+)
+def test_negated_phrases_are_not_commands(text):
+    assert EN.match(text).kind == "chat", text
+
+
+@pytest.mark.parametrize("text", ["不要打开", "别打开", "别停", "他不停地说", "不要跳舞"])
+def test_chinese_negation(text):
+    assert ZH.match(text).kind == "chat", text
+
+
+def test_negation_applies_only_to_its_phrase():
+    intent = EN.match("Please do not open the box, just dance")
+    assert intent.command.name == "dance"
+
+
+@pytest.mark.parametrize("text", ["opener", "reopen", "disclose", "singer", "dancing", "spinach", "stopwatch"])
+def test_word_boundaries(text):
+    assert EN.match(text).kind == "chat", text
+
+
+def test_normalisation():
+    assert normalize_text("  ＯＰＥＮ！！  ") == "open"
+    assert normalize_text("Turn\tAROUND,   now") == "turn around now"
+    assert normalize_text("Don\u2019t   'open'") == "don't open"
+    assert normalize_text("打 开 吧。") == "打开吧"
+    assert normalize_text("come_on") == "come on"
+    assert EN.match("ＳＩＮＧ　ＰＬＥＡＳＥ！").command.name == "sing"
+
+
+def test_longest_phrase_wins():
+    turn = Command("turn", {"en": ("turn",)}, {"en": "Turning."}, "turn_a_bit")
+    matcher = IntentMatcher([*DEFAULT_COMMANDS, turn])
+    assert matcher.match("turn").command.name == "turn"
+    intent = matcher.match("please turn around")
+    assert intent.command.name == "rotate" and intent.phrase == "turn around"
+    # A longer phrase that starts later still wins over an earlier, shorter one.
+    wave = Command("wave", {"en": ("wave hello",)}, motion="wave")
+    hello = Command("hello", {"en": ("say",)})
+    m2 = IntentMatcher([hello, wave])
+    assert m2.match("say wave hello").command.name == "wave"
+
+
+def test_stop_beats_longer_phrases_and_always_preempts():
+    intent = EN.match("stop the dance")
+    assert intent.command.name == "stop" and intent.command.stop and intent.command.preempts
+    calm = Command("calm", {"en": ("stop",)}, preempt=False, stop=True)
+    assert calm.preempts
+
+
+def test_plugin_command_replaces_builtin_by_name():
+    custom = Command("open", {"en": ("open sesame", "open")}, {"en": "Ta-da!"}, "open")
+    matcher = IntentMatcher(merge_commands(DEFAULT_COMMANDS, [custom]))
+    assert matcher.match("open sesame").reply == "Ta-da!"
+    assert [c.name for c in matcher.commands].count("open") == 1
+
+
+def test_language_without_phrases_is_all_chat():
+    assert IntentMatcher(DEFAULT_COMMANDS, language="fr").match("ouvre").kind == "chat"
+
+
+def test_reply_falls_back_to_english():
+    cmd = Command("wave", {"en": ("wave",), "de": ("winken",)}, {"en": "Hi!"})
+    assert IntentMatcher([cmd], language="de").match("Winken!").reply == "Hi!"
+
+
+def test_commands_from_config():
+    commands = commands_from_config({
+        "wave": {"phrases": {"en": ["wave", "say hi"], "zh": ["挥手"]}, "reply": {"en": "Hi!"},
+                 "motion": "wave", "preempt": False},
+        "shush": {"phrases": ["be quiet"], "stop": True},
+    })
+    matcher = IntentMatcher(commands)
+    assert matcher.match("Say hi!").command.motion == "wave"
+    assert not matcher.match("wave").command.preempt
+    assert matcher.match("be quiet").command.stop
+    assert IntentMatcher(commands, language="zh").match("挥手").command.name == "wave"
+
+
+@pytest.mark.parametrize(
+    ("table", "message"),
+    [
+        ({"wave": "x"}, r"commands.wave must be a table"),
+        ({"wave": {"phrases": []}}, r"commands.wave: .*has no phrases"),
+        ({"wave": {"phrases": 7}}, r"commands.wave.phrases must be"),
+        ({"wave": {"phrases": {"en": "wave"}}}, r"commands.wave.phrases.en must be a list"),
+        ({"wave": {"phrases": ["wave"], "motion": 3}}, r"commands.wave.motion must be"),
+        ({"wave": {"phrases": ["wave"], "preempt": "yes"}}, r"commands.wave.preempt must be true or false"),
+        ({"wave": {"phrases": ["wave"], "colour": "red"}}, r"unknown key\(s\) colour"),
+        ({"wave": {"phrases": ["?!"]}}, r"commands.wave: .*empty after normalisation"),
+        ({"wave": {"phrases": ["wave"], "reply": 5}}, r"commands.wave.reply must be"),
+    ],
+)
+def test_config_errors_name_file_and_key(table, message):
+    with pytest.raises(ConfigError, match=message) as info:
+        commands_from_config(table, source="babi.toml")
+    assert "babi.toml" in str(info.value)
+
+
+@given(st.text(max_size=80))
+def test_any_text_gives_an_intent(text):
+    for matcher in (EN, ZH):
+        intent = matcher.match(text)
+        assert intent.kind in ("command", "chat")
+        assert (intent.command is None) == (intent.kind == "chat")
+        assert intent.text == normalize_text(text)
+        if intent.phrase is not None:
+            assert intent.phrase in intent.text
+
+
+@given(st.sampled_from(["open", "dance", "sing", "spin", "come here"]),
+       st.sampled_from(["", "babi ", "hey ", "now "]), st.sampled_from(["", " please", " now", "!"]))
+def test_phrase_in_any_frame_matches(phrase, before, after):
+    assert EN.match(before + phrase + after).kind == "command"
