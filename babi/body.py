@@ -50,6 +50,10 @@ class Body:
     def body_connected(self) -> bool:
         return self.link.connected
 
+    @property
+    def busy(self) -> bool:
+        return self.scheduler.current is not None or self.scheduler.queued > 0
+
     async def play_motion(self, name: str) -> MotionRun:
         return await self.scheduler.play(self.motions[name])
 

@@ -134,6 +134,21 @@ class MotionConfig:
 
 
 @dataclass(frozen=True)
+class FaceConfig:
+    enabled: bool = True
+    neutral: str = "pleasure"
+    """Design shown when no answer carries an emotion."""
+    play_motion: bool = True
+    """After a chat answer with an emotion, play that design's motion if the body is idle."""
+    output: str = ""
+    """Write the current face (SVG) here for a screen to show; empty: nowhere."""
+    designs_dir: str = ""
+    """Design store; empty: $BABI_DESIGN_DIR or the user data dir (shipped designs as fallback)."""
+    lexicon: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    """face.lexicon.EMOTION = ["word", ...]: more words that make an answer carry EMOTION."""
+
+
+@dataclass(frozen=True)
 class Config:
     daemon: DaemonConfig = field(default_factory=DaemonConfig)
     transport: TransportConfig = field(default_factory=TransportConfig)
@@ -142,6 +157,7 @@ class Config:
     chat: ChatConfig = field(default_factory=ChatConfig)
     speech: SpeechConfig = field(default_factory=SpeechConfig)
     audio: AudioConfig = field(default_factory=AudioConfig)
+    face: FaceConfig = field(default_factory=FaceConfig)
     commands: dict[str, Any] = field(default_factory=dict)
     """commands.NAME = { phrases, reply, motion, preempt, stop }: adds or overrides commands
     (checked by `babi.intents.commands_from_config`)."""

@@ -31,7 +31,8 @@ from babi.events import EventBus
 from babi.intents import DEFAULT_COMMANDS, IntentMatcher, commands_from_config, merge_commands
 from babi.motions import MotionLibrary
 from babi.notify import SystemdNotifier
-from babi.pipeline import BODY_NOT_CONNECTED, ChatStage, IntentStage, SpeechStage
+from babi.face import EmotionTagger, FaceStage, design_motion_name
+from babi.pipeline import BODY_NOT_CONNECTED, ChatStage, IntentStage, SpeechStage, Utterance
 from babi.plugins import PluginManager
 from babi.speech.engines import create_player, create_speaker, start_speaker
 from babi.speech.player import AudioPlayer
@@ -71,6 +72,7 @@ class Daemon:
         self.intents: IntentStage | None = None
         self.chat_backend: ChatBackend | None = None
         self.control: ControlServer | None = None
+        self.face: FaceStage | None = None
 
     # --- lifecycle --------------------------------------------------------------------
 
@@ -92,6 +94,9 @@ class Daemon:
         self.plugins.add_motions_to(motions)
         for path in config.motion.files:
             motions.load_file(config.resolve(path))
+        if config.face.enabled:
+            self.face = FaceStage(config.face, self.bus)
+            self.face.load(motions)
         commands = merge_commands(
             DEFAULT_COMMANDS,
             self.plugins.registry.commands,
@@ -129,14 +134,20 @@ class Daemon:
             self.chat_backend,
             skills=self.plugins.registry.skills,
             history_turns=config.chat.history_turns,
-            on_reply=lambda utterance, text: self.intents.finish(utterance, text) if self.intents else None,
+            on_reply=self._on_chat_answer,
             maxsize=max(1, config.daemon.max_pending // 2),
         )
         self.intents = IntentStage(
             matcher, motions, self.body, self.speech, chat, self.bus,
             language=config.daemon.language,
             maxsize=config.daemon.max_pending,
+            tag_emotion=EmotionTagger(extra=config.face.lexicon).tag if self.face else (lambda text: None),
+            emotion_motion=self._emotion_motion,
         )
+        if self.face is not None:
+            self.face.start()
+            self._closers.append(_sync_closer(self.face.stop))
+            self._spawn(self.face.run(), "face")
         self._spawn(chat.run(), "chat")
         self._spawn(self.intents.run(), "intents")
 
@@ -233,6 +244,15 @@ class Daemon:
             self._closers.insert(0, _sync_closer(frame_log.close))
         return EmulatorTransport(Emulator(watchdog_s=config.emulator.watchdog_s, log=frame_log))
 
+    async def _on_chat_answer(self, utterance: Utterance, text: str) -> None:
+        assert self.intents is not None
+        await self.intents.answer_chat(utterance, text)
+
+    def _emotion_motion(self, emotion: str) -> str | None:
+        if self.face is None or not self.config.face.play_motion or emotion not in self.face.designs:
+            return None
+        return design_motion_name(emotion)
+
     # --- control requests -------------------------------------------------------------
 
     async def _on_say(self, request: dict[str, Any]) -> dict[str, Any]:
@@ -271,6 +291,7 @@ class Daemon:
             "body": self.body.status(),
             "speech": {"engine": getattr(self.speech.speaker, "name", "?"), "speaking": self.speech.speaking},
             "chat": {"backend": getattr(self.chat_backend, "name", "?")},
+            "face": self.face.status() if self.face else None,
             "pending": {"utterances": self.intents.queue.qsize(), "chat": self.intents.chat.queue.qsize()},
             "plugins": self.plugins.status(),
             "motions": sorted(self.body.motions),

@@ -15,7 +15,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
-from collections.abc import Callable, Sequence
+from collections.abc import Awaitable, Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal, Protocol
 
@@ -125,6 +125,11 @@ class MotionPlayer(Protocol):
     @property
     def body_connected(self) -> bool: ...
 
+    @property
+    def busy(self) -> bool:
+        """A motion is playing or waiting."""
+        ...
+
     async def play_motion(self, name: str) -> None: ...
 
     async def stop_motion(self) -> None: ...
@@ -191,7 +196,7 @@ class ChatStage:
         *,
         skills: Sequence[Skill] = (),
         history_turns: int = 6,
-        on_reply: Callable[[Utterance, str], None],
+        on_reply: Callable[[Utterance, str], Awaitable[None]],
         maxsize: int = 32,
     ) -> None:
         self.backend = backend
@@ -233,7 +238,7 @@ class ChatStage:
                     utterance.reply.set_exception(BabiError(f"chat failed: {exc}"))
                 continue
             self.history.add(utterance.text, text)
-            self.on_reply(utterance, text)
+            await self.on_reply(utterance, text)
 
 
 class IntentStage:
@@ -250,6 +255,8 @@ class IntentStage:
         *,
         language: str = "en",
         maxsize: int = 64,
+        tag_emotion: Callable[[str], str | None] = lambda text: None,
+        emotion_motion: Callable[[str], str | None] = lambda emotion: None,
     ) -> None:
         self.matcher = matcher
         self.motions = motions
@@ -259,6 +266,8 @@ class IntentStage:
         self.bus = bus
         self.language = language
         self.queue: asyncio.Queue[Utterance] = asyncio.Queue(maxsize=maxsize)
+        self.tag_emotion = tag_emotion
+        self.emotion_motion = emotion_motion
 
     def submit(self, text: str, *, source: str) -> Utterance:
         loop = asyncio.get_running_loop()
@@ -311,6 +320,20 @@ class IntentStage:
                 self.finish(utterance, str(exc), command=command.name)
                 return
         self.finish(utterance, command.reply(self.language) or "", command=command.name, motion=motion)
+
+    async def answer_chat(self, utterance: Utterance, text: str) -> None:
+        """A chat answer: its emotion sets the face and, if the body is idle, plays a motion."""
+        emotion = self.tag_emotion(text)
+        motion = self.emotion_motion(emotion) if emotion else None
+        if motion is not None and self.body.body_connected and not self.body.busy:
+            try:
+                await self.body.play_motion(motion)
+            except MotionError as exc:
+                log.warning("emotion motion %s not played: %s", motion, exc)
+                motion = None
+        else:
+            motion = None
+        self.finish(utterance, text, motion=motion, emotion=emotion)
 
     def finish(
         self,

@@ -126,3 +126,24 @@ def test_garbage_oversized_and_half_requests_get_errors_and_the_daemon_lives(dae
     assert two[0]["ok"] is True and two[1]["ok"] is False and "no motion named 'fly'" in two[1]["error"]
     assert daemon.proc.poll() is None
     assert daemon.say("open").stdout.strip() == "Hello, I am BaBi."
+
+
+def test_an_answer_with_an_emotion_shows_that_face_and_plays_its_motion(emulator, daemon_factory, tmp_path: Path) -> None:
+    face = tmp_path / "face.svg"
+    daemon = daemon_factory("--port", emulator.pty, config=f'[face]\noutput = "{face}"\n')
+    reply = json.loads(daemon.say("Are you happy?", "--json").stdout)
+    assert reply["reply"] == "I am very happy to meet you."
+    assert reply["emotion"] == "pleasure" and reply["motion"] == "emotion_pleasure"
+    sad = json.loads(daemon.say("What is the capital of Atlantis?", "--json").stdout)
+    assert sad["emotion"] == "sadness"  # "I don't know" is a sad answer
+    assert sad["motion"] is None  # the happy motion is still playing: nothing is cut off
+    deadline = time.monotonic() + 5
+    while time.monotonic() < deadline:
+        status = json.loads(babi("status", "--json", "--socket", str(daemon.socket)).stdout)
+        if status["face"]["emotion"] == "sadness":
+            break
+        time.sleep(0.1)
+    assert status["face"]["emotion"] == "sadness"
+    assert face.read_text().lstrip().startswith("<svg") or "<svg" in face.read_text()[:200]
+    joints = [f for f in emulator.frames() if f["code"] != "00000+"]
+    assert joints and all(f["code"][1:3] == "00" for f in joints)  # a joint motion, no wheels

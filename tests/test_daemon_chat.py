@@ -137,8 +137,9 @@ def test_failing_backend_falls_back_to_the_builtin_answer_in_time(tmp_path: Path
     daemon = start_daemon(tmp_path, config=config)
     try:
         for _ in range(3):
-            reply, took = ask(daemon, "Can I chat with you?")
-            assert reply["ok"] and reply["reply"] == "Of course you can!"
+            # Not a skill's question (those never reach the backend): the fallback answers it.
+            reply, took = ask(daemon, "What is Newton's first law?")
+            assert reply["ok"] and reply["reply"].startswith("Newton's first law says")
             # `took` includes starting the babi CLI (~0.2 s), so the daemon was faster still.
             assert took < timeout + 0.5 + 0.4
         log = daemon.log()

@@ -1,0 +1,153 @@
+"""The face on the phone screen (thesis 3.4.2(4), 4.2(4)) and the emotion an answer carries.
+
+An answer's emotion is read from its words (a small per-language lexicon, config
+``face.lexicon`` adds to it). The face stage then shows that emotion's designed face
+(`babi.design`, thesis chapter 5), animates the mouth while BaBi speaks (Fig. 44:
+a -> b -> c), and - when the body is free and connected - plays the design's motion.
+The current face is written as SVG to ``face.output`` for a screen to show, and is in
+`babi status`.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from babi.design.atomic_file import write_atomic
+from babi.design.store import Design, DesignStore
+from babi.config import FaceConfig
+from babi.errors import BabiError, ConfigError
+from babi.events import Event, EventBus
+from babi.intents import normalize_text
+from babi.motions import MotionLibrary
+from babi.pipeline import ReplyReady, SpeakingFinished, SpeakingStarted
+
+log = logging.getLogger(__name__)
+
+LEXICON: dict[str, tuple[str, ...]] = {
+    "pleasure": ("happy", "glad", "great", "fun", "love", "nice to", "welcome", "okay", "of course",
+                 "高兴", "开心", "喜欢", "当然", "好的"),
+    "sadness": ("sorry", "sad", "don't know", "do not know", "miss you", "goodbye",
+                "对不起", "难过", "不知道", "再见"),
+    "anger": ("angry", "not allowed", "stop that", "生气", "不许"),
+    "surprise": ("wow", "really", "surprise", "amazing", "哇", "真的吗", "没想到"),
+}
+
+
+@dataclass(frozen=True, slots=True)
+class FaceChanged(Event):
+    emotion: str
+    speaking: bool
+
+
+class EmotionTagger:
+    """The first emotion whose words occur in an answer (word boundaries; Chinese by characters)."""
+
+    def __init__(self, lexicon: Mapping[str, Sequence[str]] = LEXICON, extra: Mapping[str, Sequence[str]] = ()) -> None:  # type: ignore[assignment]
+        merged: dict[str, list[str]] = {k: list(v) for k, v in lexicon.items()}
+        for emotion, words in dict(extra).items():
+            merged.setdefault(emotion, []).extend(words)
+        self._patterns = [
+            (emotion, re.compile("|".join(_word(normalize_text(w)) for w in words if normalize_text(w))))
+            for emotion, words in merged.items() if words
+        ]
+
+    def tag(self, text: str) -> str | None:
+        normalized = normalize_text(text)
+        best: tuple[int, str] | None = None
+        for emotion, pattern in self._patterns:
+            found = pattern.search(normalized)
+            if found and (best is None or found.start() < best[0]):
+                best = (found.start(), emotion)
+        return best[1] if best else None
+
+
+def _word(phrase: str) -> str:
+    body = re.escape(phrase)
+    if re.match(r"\w", phrase[0]) and not re.match(r"[\u3400-\u9fff]", phrase[0]):
+        body = r"(?<!\w)" + body
+    if re.match(r"\w", phrase[-1]) and not re.match(r"[\u3400-\u9fff]", phrase[-1]):
+        body += r"(?!\w)"
+    return body
+
+
+def design_motion_name(emotion: str) -> str:
+    return f"emotion_{emotion}"
+
+
+class FaceStage:
+    """Follows the bus: replies set the emotion, speaking animates the mouth."""
+
+    def __init__(self, config: FaceConfig, bus: EventBus, *, store: DesignStore | None = None) -> None:
+        self.config = config
+        self.bus = bus
+        self.store = store or DesignStore(config.designs_dir or None)
+        self.designs: dict[str, Design] = {}
+        self.emotion = config.neutral
+        self.speaking = False
+        self._events: asyncio.Queue[Event] = asyncio.Queue(maxsize=256)
+        self._unsubscribe = lambda: None
+
+    def load(self, motions: MotionLibrary) -> None:
+        """Load every stored design and add its motion to the library as ``emotion_NAME``."""
+        for name in self.store.names():
+            try:
+                design = self.store.load(name)
+            except BabiError as exc:
+                log.warning("design %s not loaded: %s", name, exc)
+                continue
+            self.designs[design.name] = design
+            motion = design.motion()
+            motions.add(type(motion)(name=design_motion_name(design.name), tracks=motion.tracks,
+                                     description=motion.description, source=f"design {design.name}"))
+        if self.config.neutral not in self.designs:
+            raise ConfigError(f"face.neutral = {self.config.neutral!r} is not a stored design "
+                              f"(known: {', '.join(sorted(self.designs)) or 'none'})")
+
+    def start(self) -> None:
+        self._unsubscribe = self.bus.add_listener(self._queue_event, ReplyReady, SpeakingStarted, SpeakingFinished)
+        self._render()
+
+    def stop(self) -> None:
+        self._unsubscribe()
+
+    def _queue_event(self, event: Event) -> None:
+        if self._events.full():
+            self._events.get_nowait()
+        self._events.put_nowait(event)
+
+    async def run(self) -> None:
+        while True:
+            event = await self._events.get()
+            if isinstance(event, ReplyReady):
+                if event.emotion and event.emotion in self.designs:
+                    self.emotion = event.emotion
+            elif isinstance(event, SpeakingStarted):
+                self.speaking = True
+            elif isinstance(event, SpeakingFinished):
+                self.speaking = False
+            else:
+                continue
+            self.bus.publish(FaceChanged(t=asyncio.get_running_loop().time(), emotion=self.emotion,
+                                         speaking=self.speaking))
+            await asyncio.to_thread(self._render)
+
+    def svg(self) -> str:
+        design = self.designs[self.emotion]
+        return design.talking_svg() if self.speaking else design.face_svg("a")
+
+    def _render(self) -> None:
+        if not self.config.output:
+            return
+        try:
+            write_atomic(Path(self.config.output), self.svg().encode("utf-8"))
+        except OSError as exc:
+            log.warning("cannot write the face to %s: %s", self.config.output, exc)
+
+    def status(self) -> dict[str, object]:
+        return {"emotion": self.emotion, "speaking": self.speaking, "designs": sorted(self.designs),
+                "output": self.config.output or None}
