@@ -133,3 +133,37 @@ def test_daemon_answers_body_not_connected_and_status_says_why(tmp_path: Path) -
         assert daemon.proc.poll() is None
     finally:
         daemon.stop()
+
+
+async def test_ble_link_dropped_mid_dance_refuses_then_reconnects_with_stop_first() -> None:
+    from babi.transport.ble import BleConfig, BleTransport
+    from tests.transport.fake_bleak import FakePeripheral, FakeRadio
+
+    radio = FakeRadio()
+    robot = radio.add(FakePeripheral("C8:FD:19:4A:0B:11", "HMSoft"))
+    transport = BleTransport(BleConfig(address=robot.address, scan_timeout_s=0.5),
+                             scanner_factory=radio.scanner, client_factory=radio.client)
+    bus = EventBus()
+    states: list[str] = []
+    bus.add_listener(lambda e: states.append(e.state), LinkStateChanged)
+    body = Body(transport, LIB, bus, backoff=Backoff(initial_s=0.05, max_s=0.2))
+    await body.start()
+    try:
+        assert await body.link.wait_connected(5)
+        run = await body.play_motion("dance")
+        await asyncio.sleep(0.6)
+        written_before = len(robot.writes)
+        robot.refuse_connections = 3  # it comes back, but the first three attempts fail
+        robot.drop_link()
+        result = await asyncio.wait_for(run.wait(), 2)
+        assert result.outcome is Outcome.ABORTED and "link lost" in result.reason
+        assert await body.link.wait_connected(10)
+        assert robot.connect_attempts >= 4
+        after_reconnect = robot.writes[written_before:]
+        assert after_reconnect[0].data == b"00000+"
+        assert "lost" in states and states[-1] == "connected"
+        again = await body.play_motion("close")
+        assert (await again.wait()).outcome is Outcome.FINISHED
+        assert [w.data for w in robot.writes[-3:]] == [b"00020+", b"00001+", b"00000+"]
+    finally:
+        await body.close()
