@@ -161,6 +161,7 @@ class Pyttsx3Speaker(SpeakerBase):
             import pyttsx3
 
             engine = pyttsx3.init(self.driver) if self.driver else pyttsx3.init()
+            _quiet_espeak_driver()
             if self.voice is not None:
                 engine.setProperty("voice", self.voice)
             if self.rate_wpm is not None:
@@ -209,3 +210,14 @@ class Pyttsx3Speaker(SpeakerBase):
                                SpeechError(f"pyttsx3 failed: {type(exc).__name__}: {exc}"))
             return
         done.set_result(None)
+
+
+def _quiet_espeak_driver() -> None:
+    """pyttsx3 2.99's espeak driver prints "Audio saved to ..." on stdout for every WAV it
+    writes; under systemd that is a journal line per utterance. Its module-level `print`
+    is the only hook there is."""
+    import sys
+
+    module = sys.modules.get("pyttsx3.drivers.espeak")
+    if module is not None:
+        module.print = lambda *args, **kwargs: None  # type: ignore[attr-defined]
