@@ -147,3 +147,26 @@ def test_an_answer_with_an_emotion_shows_that_face_and_plays_its_motion(emulator
     assert face.read_text().lstrip().startswith("<svg") or "<svg" in face.read_text()[:200]
     joints = [f for f in emulator.frames() if f["code"] != "00000+"]
     assert joints and all(f["code"][1:3] == "00" for f in joints)  # a joint motion, no wheels
+
+
+def test_sigterm_mid_dance_stops_the_motors(emulator, daemon_factory) -> None:
+    daemon = daemon_factory("--port", emulator.pty)
+    assert daemon.say("dance").returncode == 0
+    time.sleep(0.8)
+    daemon.stop()
+    assert daemon.proc.returncode == 0
+    time.sleep(0.2)
+    assert emulator.frames()[-1]["code"] == "00000+"
+
+
+def test_emulator_log_of_the_in_process_body(tmp_path: Path, daemon_factory) -> None:
+    log = tmp_path / "inproc.jsonl"
+    daemon = daemon_factory("--emulator-log", str(log))
+    assert daemon.say("close").returncode == 0
+    time.sleep(2.3)
+    daemon.stop()
+    records = [json.loads(line) for line in log.read_text().splitlines()]
+    codes = [r["code"] for r in records if "code" in r]
+    assert codes == ["00000+", "00020+", "00001+", "00000+"]
+    assert all({"t", "mono", "state"} <= set(r) for r in records if "code" in r)
+    assert {"x_m", "y_m", "heading_deg", "lower_joint_deg", "upper_joint_deg", "camera_lift", "motors"} <= set(records[-1]["state"])
