@@ -9,6 +9,7 @@ never in the file: config names the environment variable that holds them.
 from __future__ import annotations
 
 import dataclasses
+import enum
 import os
 import re
 import tomllib
@@ -18,8 +19,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from babi.asr import AsrConfig
 from babi.chat.backend import ChatConfig
 from babi.speech.engines import AudioConfig, SpeechConfig
+from babi.vad import VadConfig
 from babi.errors import ConfigError
 
 
@@ -149,6 +152,20 @@ class FaceConfig:
 
 
 @dataclass(frozen=True)
+class VoiceConfig:
+    input: Literal["none", "mic"] = "none"
+    """"mic": the daemon listens to the microphone all the time; "none": text only (and
+    `babi listen FILE` requests)."""
+    device: str = ""
+    """Microphone: a device name, part of one, or an index; empty: the system default."""
+    half_duplex: bool = True
+    """While BaBi speaks, ignore what the microphone hears except the stop words."""
+    stop_words: tuple[str, ...] = ("stop",)
+    vad: VadConfig = field(default_factory=VadConfig)
+    asr: AsrConfig = field(default_factory=AsrConfig)
+
+
+@dataclass(frozen=True)
 class Config:
     daemon: DaemonConfig = field(default_factory=DaemonConfig)
     transport: TransportConfig = field(default_factory=TransportConfig)
@@ -163,8 +180,7 @@ class Config:
     (checked by `babi.intents.commands_from_config`)."""
     plugins: dict[str, dict[str, Any]] = field(default_factory=dict)
     """plugins.NAME = { ... }: free-form settings handed to that plugin."""
-    voice: dict[str, Any] = field(default_factory=dict)
-    """The voice front end's settings (asr, vad, audio); checked by the voice stage."""
+    voice: VoiceConfig = field(default_factory=VoiceConfig)
     source: str = "<defaults>"
     base_dir: Path = field(default_factory=Path.cwd)
 
@@ -302,6 +318,15 @@ def _convert(hint: Any, value: Any, key: str, locator: _Locator) -> Any:
         raise locator.error(key, f"has the wrong type ({_kind(value)})")
     if hint is Any or hint is object:
         return value
+    if isinstance(hint, type) and issubclass(hint, enum.Enum):
+        options = [m.value for m in hint]
+        if value not in options:
+            raise locator.error(key, f"must be one of {', '.join(map(repr, options))}, got {value!r}")
+        return hint(value)
+    if hint is Path:
+        if not isinstance(value, str) or not value:
+            raise locator.error(key, f"must be a path (a non-empty string), got {_kind(value)}")
+        return Path(os.path.expanduser(value))
     if hint is bool:
         if not isinstance(value, bool):
             raise locator.error(key, f"must be true or false, got {_kind(value)}")

@@ -1,0 +1,34 @@
+"""Audio sources: where the 16 kHz mono int16 frames the voice front end hears come from.
+
+Every source is an `AudioSource`: entered with ``async with``, then iterated for
+`AudioFrame` objects of exactly ``frame_ms`` of audio each (the last one zero-padded).
+"""
+
+from babi.audio.source import (
+    SAMPLE_RATE,
+    SAMPLE_WIDTH,
+    AudioFrame,
+    AudioSource,
+    Framer,
+    Pacer,
+    frame_bytes,
+)
+from babi.audio.microphone import MicrophoneSource
+from babi.audio.pcm import PcmBufferSource, RawPcmSource
+from babi.audio.wav import WavFileSource, read_wav_16k
+
+__all__ = [
+    "SAMPLE_RATE",
+    "SAMPLE_WIDTH",
+    "AudioFrame",
+    "AudioSource",
+    "Framer",
+    "Pacer",
+    "frame_bytes",
+    "MicrophoneSource",
+    "PcmBufferSource",
+    "RawPcmSource",
+    "WavFileSource",
+    "read_wav_16k",
+]
+

@@ -1,0 +1,104 @@
+"""WAV files as an audio source, converted to 16 kHz mono with a real resampler (soxr)."""
+
+from __future__ import annotations
+
+import wave
+from collections.abc import AsyncIterator
+from pathlib import Path
+from types import TracebackType
+from typing import Self
+
+import numpy as np
+import soxr
+
+from babi.audio.source import (
+    SAMPLE_RATE,
+    AudioFrame,
+    Framer,
+    Pacer,
+    check_frame_ms,
+    float_to_pcm16,
+    to_float_mono,
+)
+from babi.errors import AudioError
+
+_DTYPES = {1: np.uint8, 2: np.dtype("<i2"), 4: np.dtype("<i4")}
+
+
+def _decode(raw: bytes, width: int) -> np.ndarray:
+    if width == 3:
+        b = np.frombuffer(raw[: len(raw) - len(raw) % 3], dtype=np.uint8).reshape(-1, 3)
+        x = (b[:, 0].astype(np.int32) | (b[:, 1].astype(np.int32) << 8) | (b[:, 2].astype(np.int32) << 16))
+        x = np.where(x >= 1 << 23, x - (1 << 24), x)
+        return x.astype(np.float32) / float(1 << 23)
+    dtype = _DTYPES.get(width)
+    if dtype is None:
+        raise AudioError(f"unsupported WAV sample width {width * 8} bits")
+    return np.frombuffer(raw[: len(raw) - len(raw) % width], dtype=dtype)
+
+
+def read_wav_16k(path: str | Path) -> bytes:
+    """The whole file as 16 kHz mono int16 PCM, whatever its rate, width and channels."""
+    path = Path(path)
+    try:
+        with wave.open(str(path), "rb") as w:
+            rate, width, channels = w.getframerate(), w.getsampwidth(), w.getnchannels()
+            raw = w.readframes(w.getnframes())
+    except FileNotFoundError:
+        raise AudioError(f"WAV file {path} does not exist") from None
+    except (wave.Error, EOFError) as exc:
+        raise AudioError(f"{path} is not a PCM WAV file babi can read: {exc}") from exc
+    if rate <= 0 or channels <= 0:
+        raise AudioError(f"{path}: bad WAV header (rate {rate}, channels {channels})")
+    try:
+        mono = to_float_mono(_decode(raw, width), channels)
+    except AudioError as exc:
+        raise AudioError(f"{path}: {exc}") from None
+    if rate != SAMPLE_RATE and len(mono):
+        mono = soxr.resample(mono, rate, SAMPLE_RATE, quality="HQ")
+    return float_to_pcm16(mono)
+
+
+class WavFileSource:
+    """A WAV file played as if it were being captured: in real time unless `realtime` is off."""
+
+    def __init__(self, path: str | Path, *, frame_ms: int = 30, realtime: bool = True) -> None:
+        self.path = Path(path)
+        self.frame_ms = check_frame_ms(frame_ms)
+        self.realtime = realtime
+        self._pcm: bytes | None = None
+
+    async def __aenter__(self) -> Self:
+        self._pcm = read_wav_16k(self.path)
+        return self
+
+    async def __aexit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self._pcm = None
+
+    @property
+    def duration(self) -> float:
+        if self._pcm is None:
+            raise AudioError("the WAV source is not open (use `async with`)")
+        return len(self._pcm) / (2 * SAMPLE_RATE)
+
+    async def __aiter__(self) -> AsyncIterator[AudioFrame]:
+        if self._pcm is None:
+            raise AudioError("the WAV source is not open (use `async with`)")
+        async for frame in iterate_pcm(self._pcm, self.frame_ms, self.realtime):
+            yield frame
+
+
+async def iterate_pcm(pcm: bytes, frame_ms: int, realtime: bool) -> AsyncIterator[AudioFrame]:
+    framer = Framer(frame_ms)
+    pacer = Pacer(realtime)
+    frames = framer.push(pcm)
+    tail = framer.flush()
+    if tail is not None:
+        frames.append(tail)
+    size = framer.size
+    for i, frame in enumerate(frames):
+        pos = (i + 1) * size / (2 * SAMPLE_RATE)
+        t = await pacer.wait(pos)
+        yield AudioFrame(frame, pos, t)

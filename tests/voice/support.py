@@ -1,0 +1,71 @@
+"""Helpers for the voice tests: the real vosk model and espeak-ng speech clips.
+
+Tests that need the model skip with the command that installs it; CI runs
+``scripts/fetch-vosk-model`` first, so there they run.
+"""
+
+from __future__ import annotations
+
+import functools
+from pathlib import Path
+
+import pytest
+
+from babi.audio.synthetic import Clip, espeak_available, make_clip
+from babi.errors import ModelError
+from babi.models import resolve_model_path
+
+
+def _model() -> Path | None:
+    try:
+        return resolve_model_path(None, "en")
+    except ModelError:
+        return None
+
+
+MODEL = _model()
+
+needs_model = pytest.mark.skipif(
+    MODEL is None, reason="no vosk model installed: run `scripts/fetch-vosk-model` (babi model download en)"
+)
+needs_espeak = pytest.mark.skipif(not espeak_available(), reason="espeak-ng is not installed (apt install espeak-ng)")
+
+
+@functools.lru_cache(maxsize=None)
+def clip(
+    text: str,
+    voice: str = "en-us",
+    rate: int = 160,
+    snr_db: float | None = None,
+    seed: int = 0,
+    lead_s: float = 0.5,
+    tail_s: float = 1.0,
+) -> Clip:
+    """espeak-ng speech with silence (and noise) around it, cached for the session."""
+    return make_clip(text, voice=voice, rate=rate, snr_db=snr_db, seed=seed, lead_s=lead_s, tail_s=tail_s)
+
+
+class Collector:
+    """An `on_heard` that keeps what it is given."""
+
+    def __init__(self) -> None:
+        self.heard: list = []
+
+    async def __call__(self, heard: object) -> None:
+        self.heard.append(heard)
+
+    @property
+    def texts(self) -> list[str]:
+        return [h.text for h in self.heard]
+
+
+
+def word_overlap(expected: str, got: str) -> float:
+    """Share of `expected`'s words found in `got` (the small model's free text is not exact)."""
+    want = expected.lower().replace("'", " ").split()
+    have = set(got.lower().replace("'", " ").split())
+    return sum(w in have for w in want) / len(want)
+
+
+def contains_command(text: str, commands: tuple[str, ...]) -> bool:
+    return any(f" {c} " in f" {text} " for c in commands)

@@ -1,0 +1,115 @@
+"""The vosk recognizer with the real small English model on espeak-ng speech."""
+
+from __future__ import annotations
+
+import asyncio
+import threading
+from pathlib import Path
+
+import pytest
+
+from babi.asr import AsrConfig, AsrMode, Recognizer, load_model
+from babi.errors import ConfigError, ModelError
+from babi.voice import DEFAULT_COMMANDS
+
+from .support import clip, contains_command, needs_espeak, word_overlap
+
+pytestmark = needs_espeak
+
+
+async def recognize(rec: Recognizer, pcm: bytes, chunk: int = 960) -> tuple[list[str], str]:
+    partials = []
+    for i in range(0, len(pcm), chunk):
+        partials.append(await rec.accept(pcm[i : i + chunk]))
+    hyp = await rec.finish()
+    return partials, hyp.text
+
+
+@pytest.mark.parametrize("voice, rate", [("en-us", 160), ("en-gb", 170), ("en+f3", 140)])
+async def test_grammar_mode_hears_each_command(model_path: Path, voice: str, rate: int) -> None:
+    async with Recognizer(AsrConfig(model_path=model_path, mode="grammar"), list(DEFAULT_COMMANDS)) as rec:
+        for command in ("open", "close", "come on", "sing"):
+            _, text = await recognize(rec, clip(command, voice, rate).pcm)
+            assert text == command, f"{voice}: {command!r} heard as {text!r}"
+
+
+async def test_free_mode_gives_chat_text(model_path: Path) -> None:
+    async with Recognizer(AsrConfig(model_path=model_path, mode="free"), []) as rec:
+        _, text = await recognize(rec, clip("are you happy", "en-gb", 170).pcm)
+        assert text == "are you happy"
+        _, text = await recognize(rec, clip("can I chat with you", "en-gb", 170).pcm)
+        assert word_overlap("can I chat with you", text) >= 0.6, text
+
+
+async def test_both_mode_keeps_chat_out_of_the_grammar(model_path: Path) -> None:
+    async with Recognizer(AsrConfig(model_path=model_path, mode="both"), list(DEFAULT_COMMANDS)) as rec:
+        _, text = await recognize(rec, clip("close").pcm)
+        assert text == "close"
+        await rec.accept(clip("can I chat with you", "en-gb", 170).pcm)
+        hyp = await rec.finish()
+        # The grammar alone forces chat onto commands; the free text wins.
+        assert hyp.grammar_text is not None and "[unk]" in hyp.grammar_text
+        assert hyp.mode is AsrMode.FREE and hyp.text == hyp.free_text
+        assert word_overlap("can I chat with you", hyp.text) >= 0.6 and not contains_command(hyp.text, DEFAULT_COMMANDS)
+
+
+async def test_partials_stream_before_the_end(model_path: Path) -> None:
+    async with Recognizer(AsrConfig(model_path=model_path, mode="grammar"), list(DEFAULT_COMMANDS)) as rec:
+        c = clip("come on")
+        partials, text = await recognize(rec, c.pcm)
+        end_chunk = int(c.speech_end * 16000 * 2 / 960)
+        assert "come on" in partials[: end_chunk + 10], partials
+        assert text == "come on"
+
+
+async def test_reset_drops_the_utterance(model_path: Path) -> None:
+    async with Recognizer(AsrConfig(model_path=model_path, mode="both"), list(DEFAULT_COMMANDS)) as rec:
+        await rec.accept(clip("open").pcm)
+        await rec.reset()
+        _, text = await recognize(rec, clip("close").pcm)
+        assert text == "close"
+
+
+async def test_vosk_runs_off_the_event_loop_thread(model_path: Path) -> None:
+    loop_thread = threading.get_ident()
+    ticks = 0
+
+    async def ticker() -> None:
+        nonlocal ticks
+        while True:
+            ticks += 1
+            await asyncio.sleep(0)
+
+    async with Recognizer(AsrConfig(model_path=model_path, mode="both"), list(DEFAULT_COMMANDS)) as rec:
+        assert rec._lead_executor is not None
+        worker = await asyncio.get_running_loop().run_in_executor(rec._lead_executor, threading.get_ident)
+        assert worker != loop_thread
+        task = asyncio.create_task(ticker())
+        await recognize(rec, clip("what is Newton's first law").pcm)
+        task.cancel()
+    assert ticks > 50, "the loop kept running while vosk decoded"
+
+
+def test_model_is_loaded_once(model_path: Path) -> None:
+    assert load_model(model_path) is load_model(model_path)
+
+
+async def test_missing_model_says_how_to_get_it(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("BABI_MODELS_DIR", str(tmp_path))
+    monkeypatch.delenv("BABI_VOSK_MODEL", raising=False)
+    with pytest.raises(ModelError, match="babi model download en"):
+        async with Recognizer(AsrConfig(), ["open"]):
+            pass
+
+
+def test_config_is_validated() -> None:
+    with pytest.raises(ConfigError, match="asr.mode"):
+        AsrConfig(mode="chatty")  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="asr.sample_rate"):
+        AsrConfig(sample_rate=8000)
+    with pytest.raises(ConfigError, match="asr.early_commit_ms"):
+        AsrConfig(early_commit_ms=-1)
+    with pytest.raises(ConfigError, match="asr.early_commit_silence_ms"):
+        AsrConfig(early_commit_silence_ms=-5)
+    with pytest.raises(ConfigError, match="command phrase"):
+        Recognizer(AsrConfig(mode="grammar"), [])

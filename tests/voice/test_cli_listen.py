@@ -1,0 +1,123 @@
+"""`babi listen` as a user runs it: a real subprocess on WAV files, stdin and the microphone."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import wave
+from pathlib import Path
+
+import numpy as np
+import pytest
+import soxr
+
+from babi.cli.listen import UtteranceRecord, listen, standalone_handler
+from babi.asr import AsrConfig
+from babi.audio import PcmBufferSource
+from babi.vad import VadConfig
+from babi.voice import DEFAULT_COMMANDS, Heard
+
+from .support import MODEL, clip, needs_espeak
+
+REPO = Path(__file__).resolve().parents[2]
+pytestmark = needs_espeak
+
+
+def babi(*args: str, stdin: bytes | None = None, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[bytes]:
+    full_env = dict(os.environ, PYTHONPATH=str(REPO), **(env or {}))
+    return subprocess.run(
+        [sys.executable, "-m", "babi", *args], input=stdin, capture_output=True, env=full_env, timeout=120
+    )
+
+
+@pytest.fixture
+def speech_wav(tmp_path: Path) -> Path:
+    """"open", a chat sentence and "sing", written as 44.1 kHz stereo to exercise conversion."""
+    pcm = clip("open").pcm + clip("are you happy", "en-gb", 170).pcm + clip("sing", "en+f3", 140).pcm
+    x = np.frombuffer(pcm, "<i2").astype(np.float32) / 32768
+    y = soxr.resample(x, 16000, 44100)
+    stereo = (np.repeat(y[:, None], 2, axis=1) * 32767).astype("<i2")
+    path = tmp_path / "speech.wav"
+    with wave.open(str(path), "wb") as w:
+        w.setnchannels(2)
+        w.setsampwidth(2)
+        w.setframerate(44100)
+        w.writeframes(stereo.tobytes())
+    return path
+
+
+@pytest.mark.skipif(MODEL is None, reason="no vosk model installed: run `scripts/fetch-vosk-model`")
+def test_listen_file_prints_one_json_record_per_utterance(speech_wav: Path) -> None:
+    out = babi("listen", str(speech_wav), "--standalone", "--fast", "--json")
+    assert out.returncode == 0, out.stderr.decode()
+    records = [json.loads(line) for line in out.stdout.decode().splitlines()]
+    assert [r["text"] for r in records][0] == "open" and records[-1]["text"] == "sing"
+    assert len(records) == 3 and records[1]["mode"] == "free"
+    assert records[0]["early_commit"] and records[0]["latency_ms"] is None
+    assert 0 < records[0]["final_after_ms"] < 300
+    assert set(records[0]) >= {"text", "mode", "early_commit", "speech_start_s", "speech_end_s", "final_after_ms"}
+
+
+@pytest.mark.skipif(MODEL is None, reason="no vosk model installed: run `scripts/fetch-vosk-model`")
+def test_listen_raw_pcm_on_stdin_at_8k() -> None:
+    x = np.frombuffer(clip("close").pcm, "<i2").astype(np.float32) / 32768
+    raw = (soxr.resample(x, 16000, 8000) * 32767).astype("<i2").tobytes()
+    out = babi("listen", "-", "--rate", "8000", "--standalone", "--fast", stdin=raw)
+    assert out.returncode == 0, out.stderr.decode()
+    assert "'close'" in out.stdout.decode() and "early commit" in out.stdout.decode()
+
+
+def test_listen_errors_name_the_problem(tmp_path: Path) -> None:
+    out = babi("listen", str(tmp_path / "nope.wav"), "--standalone")
+    assert out.returncode == 1 and b"no such WAV file" in out.stderr
+    out = babi("listen", "--standalone")
+    assert out.returncode == 1 and b"give a WAV file, - for stdin, or --mic" in out.stderr
+    out = babi("listen", str(tmp_path / "nope.wav"))
+    assert out.returncode == 1 and b"--standalone" in out.stderr
+
+
+def test_listen_mic_with_an_unknown_device_lists_the_devices(tmp_path: Path) -> None:
+    env = {"BABI_MODELS_DIR": str(tmp_path)}
+    if MODEL is not None:
+        env["BABI_VOSK_MODEL"] = str(MODEL)
+    out = babi("listen", "--mic", "--device", "no-such-mic", "--standalone", env=env)
+    assert out.returncode == 1
+    assert b"no input device 'no-such-mic'" in out.stderr and b"Input devices:" in out.stderr
+
+
+def test_listen_without_a_model_prints_the_fix(tmp_path: Path, speech_wav: Path) -> None:
+    env = dict(os.environ, PYTHONPATH=str(REPO), BABI_MODELS_DIR=str(tmp_path))
+    env.pop("BABI_VOSK_MODEL", None)
+    out = subprocess.run(
+        [sys.executable, "-m", "babi", "listen", str(speech_wav), "--standalone", "--fast"],
+        capture_output=True, env=env, timeout=60,
+    )
+    assert out.returncode == 1 and b"run `babi model download en`" in out.stderr
+
+
+@pytest.mark.skipif(MODEL is None, reason="no vosk model installed: run `scripts/fetch-vosk-model`")
+async def test_the_handler_is_injectable() -> None:
+    """What the daemon path does: its own handler fills the record's extra fields."""
+    import io
+
+    base = standalone_handler(paced=False)
+
+    async def daemon_like(heard: Heard) -> UtteranceRecord:
+        record = await base(heard)
+        record.extra["intent"] = heard.text if heard.text in DEFAULT_COMMANDS else "chat"
+        return record
+
+    out = io.StringIO()
+    n = await listen(
+        PcmBufferSource(clip("open").pcm + clip("are you happy").pcm),
+        daemon_like,
+        vad=VadConfig(),
+        asr=AsrConfig(model_path=MODEL),
+        commands=list(DEFAULT_COMMANDS),
+        out=out,
+        as_json=True,
+    )
+    records = [json.loads(line) for line in out.getvalue().splitlines()]
+    assert n == 2 and [r["extra"]["intent"] for r in records] == ["open", "chat"]

@@ -1,0 +1,234 @@
+"""The voice front end end to end: espeak-ng speech -> webrtcvad -> vosk (real model) -> Heard."""
+
+from __future__ import annotations
+
+import asyncio
+from pathlib import Path
+
+import pytest
+
+from babi.asr import AsrConfig, AsrMode, Recognizer
+from babi.audio import PcmBufferSource
+from babi.audio.synthetic import silence
+from babi.vad import VadConfig
+from babi.errors import ConfigError
+from babi.config import Config, parse_config
+from babi.voice import DEFAULT_COMMANDS, Heard, VoiceFrontEnd
+
+from .support import Collector, clip, contains_command, needs_espeak, word_overlap
+
+pytestmark = needs_espeak
+
+VOICES = [("en-us", 160), ("en-gb", 170), ("en+f3", 140)]
+
+
+async def hear(
+    pcm: bytes,
+    model_path: Path,
+    *,
+    vad: VadConfig | None = None,
+    mode: str = "both",
+    early_commit_ms: int = AsrConfig().early_commit_ms,
+    is_speaking=lambda: False,
+    frame_ms: int = 30,
+    recognizer: Recognizer | None = None,
+) -> tuple[list[Heard], VoiceFrontEnd]:
+    got = Collector()
+    front = VoiceFrontEnd(
+        PcmBufferSource(pcm, frame_ms=frame_ms),
+        vad,
+        AsrConfig(model_path=model_path, mode=mode, early_commit_ms=early_commit_ms),
+        commands=DEFAULT_COMMANDS,
+        on_heard=got,
+        is_speaking=is_speaking,
+        recognizer=recognizer,
+    )
+    await front.run()
+    return got.heard, front
+
+
+async def test_commands_are_recognized_across_voices_and_noise(model_path: Path) -> None:
+    commands = ("open", "close", "come on", "dance", "sing")
+    hits = {c: 0 for c in commands}
+    misses = []
+    async with Recognizer(AsrConfig(model_path=model_path), list(DEFAULT_COMMANDS)) as rec:
+        for seed, (snr_db, (voice, rate), command) in enumerate(
+            (s, v, c) for s in (None, 20.0) for v in VOICES for c in commands
+        ):
+            heard, _ = await hear(clip(command, voice, rate, snr_db, seed=seed).pcm, model_path, recognizer=rec)
+            if any(contains_command(h.text, (command,)) for h in heard):
+                hits[command] += 1
+            else:
+                misses.append((voice, snr_db, command, [h.text for h in heard]))
+    # Of 6 conditions (3 espeak voices x clean/20 dB) each command must be heard in 4,
+    # and 80 % overall; espeak's robotic "dance" is the small model's hardest word.
+    # benchmarks/voice.py reports the full table.
+    assert all(n >= 4 for n in hits.values()), (hits, misses)
+    assert sum(hits.values()) >= 24, (hits, misses)
+
+
+async def test_chat_sentences_come_out_as_free_text(model_path: Path) -> None:
+    for text, voice, rate in [
+        ("are you happy", "en-us", 160),
+        ("what is Newton's first law", "en+f3", 140),
+        ("can I chat with you", "en-gb", 170),
+    ]:
+        heard, _ = await hear(clip(text, voice, rate).pcm, model_path)
+        assert len(heard) == 1, [h.text for h in heard]
+        (h,) = heard
+        assert h.mode is AsrMode.FREE and not h.early_commit
+        assert word_overlap(text, h.text) >= 0.6, h.text
+        assert not contains_command(h.text, DEFAULT_COMMANDS)
+
+
+async def test_silence_and_noise_give_no_utterance_and_no_recognition(model_path: Path) -> None:
+    heard, front = await hear(silence(20.0), model_path)
+    assert heard == [] and front.stats.recognized_frames == 0
+    for dbfs in (-50.0, -40.0, -35.0):
+        heard, front = await hear(silence(15.0, noise_dbfs=dbfs, seed=int(-dbfs)), model_path)
+        assert heard == [], (dbfs, [h.text for h in heard])
+        # Recognition only runs on speech: at most a stray onset's worth of frames reach vosk.
+        assert front.stats.recognized_frames <= 30, (dbfs, front.stats)
+
+
+async def test_pre_roll_keeps_the_first_phoneme(model_path: Path) -> None:
+    c = clip("stop", "en-gb", 170)
+    with_pre_roll, _ = await hear(c.pcm, model_path, vad=VadConfig(pre_roll_ms=300), mode="free")
+    without, _ = await hear(c.pcm, model_path, vad=VadConfig(pre_roll_ms=0), mode="free")
+    assert [h.text for h in with_pre_roll] == ["stop"]
+    # Without it the /s/ before the VAD's onset is lost ("op").
+    assert "stop" not in [h.text for h in without]
+
+
+async def test_a_long_monologue_is_cut_at_the_maximum_length(model_path: Path) -> None:
+    text = (
+        "once upon a time there was a little robot who lived in a phone and every morning it "
+        "opened its box and looked at the sun and talked to everybody it met on the road"
+    )
+    c = clip(text, "en-us", 170)
+    assert c.speech_end - c.speech_start > 7.0
+    heard, _ = await hear(c.pcm, model_path, vad=VadConfig(max_utterance_ms=3000))
+    reasons = [h.end_reason for h in heard]
+    assert reasons.count("max_length") >= 2, reasons
+    for h in heard:
+        assert h.pos_final - h.pos_speech_start <= 3.0 + 0.35
+    assert word_overlap(text, " ".join(h.text for h in heard)) >= 0.5
+
+
+async def test_early_commit_fires_before_the_end_of_utterance_silence(model_path: Path) -> None:
+    vad = VadConfig(end_silence_ms=600)
+    for command, voice, rate in [("open", "en-us", 160), ("come on", "en+f3", 140), ("close", "en-gb", 170)]:
+        c = clip(command, voice, rate)
+        heard, _ = await hear(c.pcm, model_path, vad=vad)
+        assert [h.text for h in heard] == [command]
+        h = heard[0]
+        assert h.early_commit and h.mode is AsrMode.GRAMMAR and h.end_reason == "early_commit"
+        after_speech = h.pos_final - c.speech_end
+        assert after_speech < 0.6 - 0.2, f"{command}: committed {after_speech * 1000:.0f} ms after speech"
+        # With early commit off, the same clip waits for the silence threshold.
+        late, _ = await hear(c.pcm, model_path, vad=vad, early_commit_ms=0)
+        assert [x.early_commit for x in late] == [False]
+        assert late[0].pos_final - late[0].pos_speech_end >= 0.6 - 1e-6
+
+
+async def test_half_duplex_only_the_stop_word_gets_through(model_path: Path) -> None:
+    pcm = clip("open").pcm + clip("can I chat with you").pcm + clip("stop").pcm
+    heard, front = await hear(pcm, model_path, is_speaking=lambda: True)
+    assert [(h.text, h.barge_in) for h in heard] == [("stop", True)]
+    assert front.stats.dropped.get("while_speaking", 0) >= 2
+
+
+async def test_speaking_state_is_read_per_frame(model_path: Path) -> None:
+    speaking = False
+    loop_frames = 0
+
+    def is_speaking() -> bool:
+        nonlocal loop_frames
+        loop_frames += 1
+        return speaking
+
+    open_clip = clip("open")
+    heard, _ = await hear(open_clip.pcm + clip("sing").pcm, model_path, is_speaking=is_speaking)
+    assert [h.text for h in heard] == ["open", "sing"] and loop_frames > 0
+
+
+async def test_source_frames_of_another_size_are_recut(model_path: Path) -> None:
+    heard, _ = await hear(clip("close").pcm, model_path, frame_ms=10)
+    assert [h.text for h in heard] == ["close"]
+
+
+async def test_a_failing_handler_does_not_stop_listening(model_path: Path) -> None:
+    seen: list[str] = []
+
+    async def flaky(h: Heard) -> None:
+        seen.append(h.text)
+        if len(seen) == 1:
+            raise RuntimeError("boom")
+
+    front = VoiceFrontEnd(
+        PcmBufferSource(clip("open").pcm + clip("close").pcm),
+        asr_config=AsrConfig(model_path=model_path),
+        on_heard=flaky,
+    )
+    await front.run()
+    assert seen == ["open", "close"]
+
+
+async def test_cancelling_run_stops_cleanly(model_path: Path) -> None:
+    got = Collector()
+    front = VoiceFrontEnd(
+        PcmBufferSource(clip("open").pcm * 50, realtime=True),
+        asr_config=AsrConfig(model_path=model_path),
+        on_heard=got,
+    )
+    task = asyncio.create_task(front.run())
+    while not got.heard:
+        await asyncio.sleep(0.05)
+    task.cancel()
+    with pytest.raises(asyncio.CancelledError):
+        await task
+    assert got.texts[0] == "open"
+    assert front.recognizer is None
+
+
+async def test_paced_latency_is_measured_from_the_end_of_speech(model_path: Path) -> None:
+    """Loop-time fields: in real time, end of speech -> commit is the audio wait plus decode time."""
+    c = clip("sing", "en-us", 160)
+    got = Collector()
+    front = VoiceFrontEnd(
+        PcmBufferSource(c.pcm, realtime=True), asr_config=AsrConfig(model_path=model_path), on_heard=got
+    )
+    await front.run()
+    (h,) = got.heard
+    assert h.early_commit
+    assert h.t_speech_start < h.t_speech_end < h.t_final
+    audio_wait = h.pos_final - h.pos_speech_end
+    assert audio_wait <= h.latency < audio_wait + 0.5
+
+
+def test_voice_settings_from_a_config_table() -> None:
+    voice = parse_config(
+        '[voice]\nstop_words = ["stop", "halt"]\n[voice.vad]\nend_silence_ms = 400\n'
+        '[voice.asr]\nmode = "grammar"\nmodel_path = "/m"\n'
+    ).voice
+    assert voice.vad.end_silence_ms == 400 and voice.asr.mode is AsrMode.GRAMMAR and str(voice.asr.model_path) == "/m"
+    assert voice.stop_words == ("stop", "halt")
+    assert parse_config("").voice == Config().voice
+
+
+@pytest.mark.parametrize(
+    "table, message",
+    [
+        ("[voice.vadd]", "voice.vadd: unknown key"),
+        ("[voice.vad]\nend_silence = 3", "voice.vad.end_silence: unknown key"),
+        ('[voice.vad]\nend_silence_ms = "x"', "voice.vad.end_silence_ms: must be a whole number"),
+        ("[voice.vad]\nframe_ms = 25", "voice.vad.frame_ms must be one of"),
+        ('[voice.asr]\nmode = "loud"', "voice.asr.mode: must be one of"),
+        ("[voice]\nasr = []", "voice.asr: must be a table"),
+        ('[voice]\nstop_words = "stop"', "voice.stop_words: must be a list"),
+    ],
+)
+def test_voice_settings_errors_name_the_key(table: str, message: str) -> None:
+    with pytest.raises(ConfigError, match=message) as info:
+        parse_config(table + "\n", source="babi.toml")
+    assert str(info.value).startswith("babi.toml")
