@@ -141,8 +141,9 @@ class FaceConfig:
     enabled: bool = True
     neutral: str = "pleasure"
     """Design shown when no answer carries an emotion."""
-    play_motion: bool = True
-    """After a chat answer with an emotion, play that design's motion if the body is idle."""
+    play_motion: bool = False
+    """After a chat answer with an emotion, play that design's motion if the body is idle.
+    Off by default: chatting alone should never move the body."""
     output: str = ""
     """Write the current face (SVG) here for a screen to show; empty: nowhere."""
     designs_dir: str = ""

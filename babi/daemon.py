@@ -73,6 +73,8 @@ class Daemon:
         self.chat_backend: ChatBackend | None = None
         self.control: ControlServer | None = None
         self.face: FaceStage | None = None
+        self.voice: Any = None
+        self.command_phrases: list[str] = []
 
     # --- lifecycle --------------------------------------------------------------------
 
@@ -151,9 +153,18 @@ class Daemon:
         self._spawn(chat.run(), "chat")
         self._spawn(self.intents.run(), "intents")
 
+        self.command_phrases = [p for c in matcher.commands for p in c.phrases.get(config.daemon.language, ())]
+        if config.voice.input == "mic":
+            from babi.listening import VoiceInput
+
+            self.voice = VoiceInput(config.voice, self.intents, self.bus, commands=self.command_phrases,
+                                    is_speaking=self._is_speaking)
+            self._spawn(self.voice.run(), "voice")
+
         self.control = ControlServer(
             self.socket_path,
-            {"say": self._on_say, "stop": self._on_stop, "status": self._on_status, "motion": self._on_motion},
+            {"say": self._on_say, "stop": self._on_stop, "status": self._on_status, "motion": self._on_motion,
+             "listen": self._on_listen},
             group=config.daemon.socket_group,
         )
         await self.control.start()
@@ -248,6 +259,18 @@ class Daemon:
         assert self.intents is not None
         await self.intents.answer_chat(utterance, text)
 
+    def _is_speaking(self) -> bool:
+        return self.speech is not None and self.speech.speaking is not None
+
+    async def _on_listen(self, request: dict[str, Any]) -> dict[str, Any]:
+        from babi.listening import listen_file
+
+        assert self.intents is not None
+        path = Path(require_str(request, "path", max_len=4096))
+        records = await listen_file(path, self.config.voice, self.intents, self.bus, commands=self.command_phrases,
+                                    realtime=bool(request.get("realtime", True)), is_speaking=self._is_speaking)
+        return {"utterances": records}
+
     def _emotion_motion(self, emotion: str) -> str | None:
         if self.face is None or not self.config.face.play_motion or emotion not in self.face.designs:
             return None
@@ -292,6 +315,7 @@ class Daemon:
             "speech": {"engine": getattr(self.speech.speaker, "name", "?"), "speaking": self.speech.speaking},
             "chat": {"backend": getattr(self.chat_backend, "name", "?")},
             "face": self.face.status() if self.face else None,
+            "voice": self.voice.status() if self.voice else {"input": "none"},
             "pending": {"utterances": self.intents.queue.qsize(), "chat": self.intents.chat.queue.qsize()},
             "plugins": self.plugins.status(),
             "motions": sorted(self.body.motions),

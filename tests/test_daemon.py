@@ -130,7 +130,7 @@ def test_garbage_oversized_and_half_requests_get_errors_and_the_daemon_lives(dae
 
 def test_an_answer_with_an_emotion_shows_that_face_and_plays_its_motion(emulator, daemon_factory, tmp_path: Path) -> None:
     face = tmp_path / "face.svg"
-    daemon = daemon_factory("--port", emulator.pty, config=f'[face]\noutput = "{face}"\n')
+    daemon = daemon_factory("--port", emulator.pty, config=f'[face]\noutput = "{face}"\nplay_motion = true\n')
     reply = json.loads(daemon.say("Are you happy?", "--json").stdout)
     assert reply["reply"] == "I am very happy to meet you."
     assert reply["emotion"] == "pleasure" and reply["motion"] == "emotion_pleasure"

@@ -12,67 +12,15 @@ import argparse
 import asyncio
 import json
 import sys
-from collections.abc import Awaitable, Callable
-from dataclasses import asdict, dataclass, field
+import wave
 from pathlib import Path
-from typing import Any, TextIO
+from typing import TextIO
 
 from babi.asr import AsrConfig, AsrMode
 from babi.audio import AudioSource, MicrophoneSource, RawPcmSource, WavFileSource
 from babi.errors import BabiError
 from babi.vad import VadConfig
-from babi.voice import DEFAULT_COMMANDS, Heard, VoiceFrontEnd
-
-
-@dataclass(slots=True)
-class UtteranceRecord:
-    """One heard utterance as `babi listen` reports it."""
-
-    text: str
-    mode: str
-    early_commit: bool
-    speech_start_s: float
-    """Position in the audio, seconds."""
-    speech_end_s: float
-    final_after_ms: float
-    """Audio the recognizer needed past the end of speech before the text was final."""
-    latency_ms: float | None
-    """End of speech -> final text in wall time; None when the input was not paced."""
-    end_reason: str
-    barge_in: bool = False
-    extra: dict[str, Any] = field(default_factory=dict)
-    """Fields other handlers add (intent, reply, first code, ...)."""
-
-    def as_json(self) -> str:
-        return json.dumps(asdict(self), ensure_ascii=False)
-
-    def as_text(self) -> str:
-        timing = f"final {self.final_after_ms:.0f} ms of audio after end of speech"
-        if self.latency_ms is not None:
-            timing = f"final {self.latency_ms:.0f} ms after end of speech"
-        how = "early commit" if self.early_commit else self.end_reason
-        extra = "".join(f"  {k}={v}" for k, v in self.extra.items())
-        return (
-            f"[{self.speech_start_s:7.2f} - {self.speech_end_s:7.2f} s] {self.text!r}  "
-            f"({self.mode}, {how}, {timing}){extra}"
-        )
-
-
-UtteranceHandler = Callable[[Heard], Awaitable[UtteranceRecord]]
-
-
-def record_from(heard: Heard, *, paced: bool) -> UtteranceRecord:
-    return UtteranceRecord(
-        text=heard.text,
-        mode=heard.mode.value,
-        early_commit=heard.early_commit,
-        speech_start_s=round(heard.pos_speech_start, 3),
-        speech_end_s=round(heard.pos_speech_end, 3),
-        final_after_ms=round((heard.pos_final - heard.pos_speech_end) * 1000, 1),
-        latency_ms=round(heard.latency * 1000, 1) if paced else None,
-        end_reason=heard.end_reason,
-        barge_in=heard.barge_in,
-    )
+from babi.voice import DEFAULT_COMMANDS, Heard, UtteranceHandler, UtteranceRecord, VoiceFrontEnd, record_from
 
 
 def standalone_handler(*, paced: bool) -> UtteranceHandler:
@@ -122,6 +70,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--channels", type=int, default=1, help="channels of raw stdin PCM (default 1)")
     p.add_argument("--model", help="vosk model folder (default: $BABI_VOSK_MODEL or the installed model)")
     p.add_argument("--lang", default="en")
+    p.add_argument("--socket", help="control socket of the daemon (default: $BABI_SOCKET, the runtime dir)")
     p.add_argument("--mode", choices=[m.value for m in AsrMode], default=AsrMode.BOTH.value)
     p.add_argument("--commands", help="comma-separated command phrases (default: the built-in list)")
     p.add_argument("--early-commit-ms", type=int, default=AsrConfig().early_commit_ms,
@@ -154,9 +103,7 @@ def _source(args: argparse.Namespace, frame_ms: int) -> tuple[AudioSource, bool]
 
 def _run(args: argparse.Namespace) -> int:
     if not args.standalone:
-        raise BabiError(
-            "listening through the daemon is not available in this build; use --standalone to run in-process"
-        )
+        return _through_daemon(args)
     vad = VadConfig(aggressiveness=args.aggressiveness, end_silence_ms=args.end_silence_ms)
     asr = AsrConfig(
         model_path=Path(args.model) if args.model else None,
@@ -170,4 +117,40 @@ def _run(args: argparse.Namespace) -> int:
     asyncio.run(
         listen(source, standalone_handler(paced=paced), vad=vad, asr=asr, commands=commands, out=sys.stdout, as_json=args.json)
     )
+    return 0
+
+
+def _through_daemon(args: argparse.Namespace) -> int:
+    """Send the file to the running daemon: its pipeline hears it, answers and moves."""
+    from babi.client import request
+    from babi.config import load_config, socket_path
+
+    if args.mic:
+        raise BabiError("the daemon listens to its microphone itself (voice.input = \"mic\"); "
+                        "use `babi listen --mic --standalone` to try a microphone here")
+    if not args.file or args.file == "-":
+        raise BabiError("give a WAV file (stdin audio works with --standalone)")
+    path = Path(args.file).resolve()
+    if not path.is_file():
+        raise BabiError(f"no such WAV file: {path}")
+    try:
+        with wave.open(str(path), "rb") as w:
+            seconds = w.getnframes() / w.getframerate()
+    except (wave.Error, EOFError) as exc:
+        raise BabiError(f"{path} is not a WAV file: {exc}") from None
+    reply = asyncio.run(request(socket_path(load_config(None), args.socket),
+                                {"type": "listen", "path": str(path), "realtime": not args.fast},
+                                timeout=seconds * 1.5 + 30))
+    if not reply.get("ok"):
+        raise BabiError(str(reply.get("error")))
+    for item in reply["utterances"]:
+        if args.json:
+            print(json.dumps(item, ensure_ascii=False), flush=True)
+        else:
+            extra = item.get("extra", {})
+            timings = extra.get("timings_ms") or {}
+            when = "  ".join(f"{k} +{v:.0f} ms" for k, v in timings.items() if v is not None)
+            print(f"[{item['speech_start_s']:7.2f} - {item['speech_end_s']:7.2f} s] {item['text']!r} -> "
+                  f"{extra.get('intent')}: {extra.get('reply')!r}"
+                  f"{'  motion ' + extra['motion'] if extra.get('motion') else ''}{'  ' + when if when else ''}")
     return 0

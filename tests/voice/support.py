@@ -7,6 +7,7 @@ Tests that need the model skip with the command that installs it; CI runs
 from __future__ import annotations
 
 import functools
+import os
 from pathlib import Path
 
 import pytest
@@ -24,9 +25,11 @@ def _model() -> Path | None:
 
 
 MODEL = _model()
+REQUIRED = bool(os.environ.get("BABI_REQUIRE_MODEL"))
+"""Set by scripts/test (CI): there a missing model fails the voice tests instead of skipping them."""
 
 needs_model = pytest.mark.skipif(
-    MODEL is None, reason="no vosk model installed: run `scripts/fetch-vosk-model` (babi model download en)"
+    MODEL is None and not REQUIRED, reason="no vosk model installed: run `scripts/fetch-vosk-model` (babi model download en)"
 )
 needs_espeak = pytest.mark.skipif(not espeak_available(), reason="espeak-ng is not installed (apt install espeak-ng)")
 
