@@ -406,19 +406,70 @@ def print_table(s: dict[str, Any]) -> None:
         print(f"latency plot: {s['png']}")
 
 
+async def run_with_daemon(args: argparse.Namespace) -> dict[str, Any]:
+    """The same corpus through the real daemon pipeline, the body being the emulator process
+    on a pseudo-terminal: adds end of speech -> intent and -> first code on the wire."""
+    import signal
+    import subprocess
+    import tempfile
+
+    from babi.config import parse_config
+    from babi.daemon import Daemon
+    from babi.listening import hear
+
+    with tempfile.TemporaryDirectory() as tmp:
+        log = Path(tmp) / "frames.jsonl"
+        emulator = subprocess.Popen([sys.executable, "-m", "firmware_emulator", "--pty", "--log", str(log)],
+                                    stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+        assert emulator.stdout is not None
+        pty = emulator.stdout.readline().strip().removeprefix("pty: ")
+        config = parse_config(
+            f'[transport]\nkind = "serial"\n[transport.serial]\nport = "{pty}"\n'
+            '[speech]\nengine = "null"\nrealtime = false\n[audio]\nplayer = "null"\n'
+            '[daemon]\nlog_level = "warning"\n[voice]\nhalf_duplex = false\n', base_dir=Path(tmp))
+        daemon = Daemon(config, socket=Path(tmp) / "babi.sock")
+        await daemon.start()
+        try:
+            assert daemon.body is not None and await daemon.body.link.wait_connected(10)
+
+            async def on_heard(heard: Heard, clip: Clip) -> dict[str, Any]:
+                assert daemon.intents is not None
+                record = await hear(heard, daemon.intents, daemon.bus, paced=True)
+                extra = record["extra"]
+                timings = extra.get("timings_ms") or {}
+                out: dict[str, Any] = {"intent": extra["intent"], "command": extra["command"]}
+                for key in ("intent", "first_code"):
+                    if timings.get(key) is not None:
+                        out[f"t_{key}"] = heard.t_speech_end + timings[key] / 1000
+                return out
+
+            summary = await run(args, on_heard)
+        finally:
+            await daemon.close()
+            emulator.send_signal(signal.SIGTERM)
+            emulator.wait(10)
+    summary["body"] = "emulator process on a pty, real serial transport, the daemon's own pipeline"
+    return summary
+
+
 def main(argv: list[str] | None = None, on_heard: HeardHook | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--quick", action="store_true", help="a small subset")
     parser.add_argument("--fast", action="store_true", help="unpaced: accuracy only, no latency")
     parser.add_argument("--idle-seconds", type=float, default=60.0)
-    parser.add_argument("--png", default="benchmarks/voice-latency.png")
+    parser.add_argument("--png", default="docs/img/voice_latency.png")
     parser.add_argument("--records", help="write per-utterance records (JSON lines) here")
     parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument("--no-daemon", action="store_true",
+                        help="the front end alone (no intent / first-code columns, no emulator)")
     parser.add_argument("--early-commit-ms", type=int, default=AsrConfig().early_commit_ms)
     parser.add_argument("--early-commit-silence-ms", type=int, default=AsrConfig().early_commit_silence_ms)
     args = parser.parse_args(argv)
-    summary = asyncio.run(run(args, on_heard))
+    if args.no_daemon or on_heard is not None or args.fast:
+        summary = asyncio.run(run(args, on_heard))
+    else:
+        summary = asyncio.run(run_with_daemon(args))
     if args.json:
         print(json.dumps(summary))
     else:
