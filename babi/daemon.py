@@ -16,7 +16,7 @@ import signal
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import httpx
 
@@ -38,6 +38,9 @@ from babi.speech.engines import create_player, create_speaker, start_speaker
 from babi.speech.player import AudioPlayer
 from babi.speech.speaker import Speaker
 from babi.transport import Transport
+
+if TYPE_CHECKING:
+    from babi.listening import VoiceInput
 
 log = logging.getLogger(__name__)
 
@@ -65,7 +68,6 @@ class Daemon:
         self._emulator_log = emulator_log
         self._tasks: list[asyncio.Task[None]] = []
         self._closers: list[Callable[[], Any]] = []
-        self._stopped = asyncio.Event()
         self.started_at = time.time()
         self.body: Body | None = None
         self.speech: SpeechStage | None = None
@@ -73,7 +75,7 @@ class Daemon:
         self.chat_backend: ChatBackend | None = None
         self.control: ControlServer | None = None
         self.face: FaceStage | None = None
-        self.voice: Any = None
+        self.voice: VoiceInput | None = None
         self.command_phrases: list[str] = []
 
     # --- lifecycle --------------------------------------------------------------------
@@ -92,6 +94,56 @@ class Daemon:
             settings=config.plugins,
             disabled=config.daemon.disabled_plugins,
         )
+        motions, matcher = self._motions_and_commands()
+        speaker = self._speaker_override or await start_speaker(create_speaker(config.speech))
+        self._closers.append(speaker.stop)
+        transport = self._transport_override or self._make_transport()
+        self.body = Body(
+            transport, motions, self.bus, player=self._player_override or create_player(config.audio),
+            scheduler_config=scheduler_config(config), backoff=backoff(config),
+        )
+        await self.body.start()
+        self._closers.append(self.body.close)
+        self.speech = SpeechStage(speaker, self.bus)
+        self._closers.append(self.speech.interrupt)
+        self._spawn(self.speech.run(), "speech")
+        chat = self._chat_stage()
+        self.intents = IntentStage(
+            matcher, motions, self.body, self.speech, chat, self.bus,
+            language=config.daemon.language,
+            maxsize=config.daemon.max_pending,
+            tag_emotion=EmotionTagger(extra=config.face.lexicon).tag if self.face else (lambda text: None),
+            emotion_motion=self._emotion_motion,
+        )
+        self._spawn(chat.run(), "chat")
+        self._spawn(self.intents.run(), "intents")
+        if self.face is not None:
+            self.face.start()
+            self._closers.append(_sync_closer(self.face.stop))
+            self._spawn(self.face.run(), "face")
+        self.command_phrases = [p for c in matcher.commands for p in c.phrases.get(config.daemon.language, ())]
+        if config.voice.input == "mic":
+            from babi.listening import VoiceInput
+
+            self.voice = VoiceInput(config.voice, self.intents, self.bus, commands=self.command_phrases,
+                                    is_speaking=self._is_speaking)
+            self._spawn(self.voice.run(), "voice")
+
+        self.control = ControlServer(
+            self.socket_path,
+            {"say": self._on_say, "stop": self._on_stop, "status": self._on_status, "motion": self._on_motion,
+             "listen": self._on_listen},
+            group=config.daemon.socket_group,
+        )
+        await self.control.start()
+        await self.notifier.ready(status=f"listening on {self.socket_path}")
+        log.info("babi %s ready: socket %s, body %s, speech %s, chat %s", __version__, self.socket_path,
+                 transport.name, getattr(speaker, "name", "?"), getattr(self.chat_backend, "name", "?"))
+
+    def _motions_and_commands(self) -> tuple[MotionLibrary, IntentMatcher]:
+        """Built-in motions < plugins' < config's files < designed emotions; then the commands,
+        each checked to play a motion that exists, before anything moves."""
+        config = self.config
         motions = MotionLibrary.builtin()
         self.plugins.add_motions_to(motions)
         for path in config.motion.files:
@@ -110,83 +162,38 @@ class Daemon:
                     motions[command.motion]
                 except BabiError as exc:
                     raise ConfigError(f"command {command.name!r} plays an unknown motion: {exc}") from None
-        matcher = IntentMatcher(commands, language=config.daemon.language)
+        return motions, IntentMatcher(commands, language=config.daemon.language)
 
-        speaker = self._speaker_override or await start_speaker(create_speaker(config.speech))
-        self._closers.append(speaker.stop)
-        player = self._player_override or create_player(config.audio)
-
-        transport = self._transport_override or self._make_transport()
-        self.body = Body(
-            transport, motions, self.bus, player=player,
-            scheduler_config=scheduler_config(config), backoff=backoff(config),
-        )
-        await self.body.start()
-        self._closers.append(self.body.close)
-
-        self.speech = SpeechStage(speaker, self.bus)
-        self._spawn(self.speech.run(), "speech")
-        self._closers.append(self.speech.interrupt)
-
+    def _chat_stage(self) -> ChatStage:
+        config = self.config
         http = httpx.AsyncClient(timeout=config.chat.timeout_s)
         self._closers.append(http.aclose)
         self.chat_backend = create_backend(config.chat, http)
         self._closers.append(self.chat_backend.aclose)
-        chat = ChatStage(
+        return ChatStage(
             self.chat_backend,
             skills=self.plugins.registry.skills,
             history_turns=config.chat.history_turns,
             on_reply=self._on_chat_answer,
             maxsize=max(1, config.daemon.max_pending // 2),
         )
-        self.intents = IntentStage(
-            matcher, motions, self.body, self.speech, chat, self.bus,
-            language=config.daemon.language,
-            maxsize=config.daemon.max_pending,
-            tag_emotion=EmotionTagger(extra=config.face.lexicon).tag if self.face else (lambda text: None),
-            emotion_motion=self._emotion_motion,
-        )
-        if self.face is not None:
-            self.face.start()
-            self._closers.append(_sync_closer(self.face.stop))
-            self._spawn(self.face.run(), "face")
-        self._spawn(chat.run(), "chat")
-        self._spawn(self.intents.run(), "intents")
-
-        self.command_phrases = [p for c in matcher.commands for p in c.phrases.get(config.daemon.language, ())]
-        if config.voice.input == "mic":
-            from babi.listening import VoiceInput
-
-            self.voice = VoiceInput(config.voice, self.intents, self.bus, commands=self.command_phrases,
-                                    is_speaking=self._is_speaking)
-            self._spawn(self.voice.run(), "voice")
-
-        self.control = ControlServer(
-            self.socket_path,
-            {"say": self._on_say, "stop": self._on_stop, "status": self._on_status, "motion": self._on_motion,
-             "listen": self._on_listen},
-            group=config.daemon.socket_group,
-        )
-        await self.control.start()
-        self._closers.append(self.control.close)
-        await self.notifier.ready(status=f"listening on {self.socket_path}")
-        log.info("babi %s ready: socket %s, body %s, speech %s, chat %s", __version__, self.socket_path,
-                 transport.name, getattr(speaker, "name", "?"), getattr(self.chat_backend, "name", "?"))
 
     async def close(self) -> None:
-        """Stop in reverse order of start; every step runs even if one before it failed."""
+        """No new requests, then the stages, then the parts in reverse order of start (the
+        body's close leaves the motors at 00000+); every step runs even if one failed."""
         await self.notifier.stopping()
+        if self.control is not None:
+            await self.control.close()
+        for task in self._tasks:
+            task.cancel()
+        await asyncio.gather(*self._tasks, return_exceptions=True)
+        self._tasks.clear()
         for closer in reversed(self._closers):
             try:
                 await closer()
             except Exception:
                 log.exception("error while shutting down %s", closer)
         self._closers.clear()
-        for task in self._tasks:
-            task.cancel()
-        await asyncio.gather(*self._tasks, return_exceptions=True)
-        self._tasks.clear()
-        self._stopped.set()
 
     async def run(self) -> None:
         """Start, serve until SIGTERM/SIGINT (or `request_shutdown`), then close."""

@@ -136,7 +136,8 @@ def test_an_answer_with_an_emotion_shows_that_face_and_plays_its_motion(emulator
     assert reply["emotion"] == "pleasure" and reply["motion"] == "emotion_pleasure"
     sad = json.loads(daemon.say("What is the capital of Atlantis?", "--json").stdout)
     assert sad["emotion"] == "sadness"  # "I don't know" is a sad answer
-    assert sad["motion"] is None  # the happy motion is still playing: nothing is cut off
+    # Played only if the happy motion had ended: an emotion never cuts a motion off.
+    assert sad["motion"] in (None, "emotion_sadness")
     deadline = time.monotonic() + 5
     while time.monotonic() < deadline:
         status = json.loads(babi("status", "--json", "--socket", str(daemon.socket)).stdout)

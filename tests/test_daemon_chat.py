@@ -140,8 +140,10 @@ def test_failing_backend_falls_back_to_the_builtin_answer_in_time(tmp_path: Path
             # Not a skill's question (those never reach the backend): the fallback answers it.
             reply, took = ask(daemon, "What is Newton's first law?")
             assert reply["ok"] and reply["reply"].startswith("Newton's first law says")
-            # `took` includes starting the babi CLI (~0.2 s), so the daemon was faster still.
-            assert took < timeout + 0.5 + 0.4
+            # Measured by the daemon, from the request to the answer (the CLI's own start-up
+            # is not the daemon's latency).
+            assert reply["timings_ms"]["reply"] < (timeout + 0.5) * 1000
+            assert took < timeout + 0.5 + 2.0
         log = daemon.log()
         # With retry_s = 0 every request tries the server again, yet the failure is logged once.
         assert log.count("chat backend openai failed") == 1, log

@@ -96,9 +96,11 @@ async def test_serial_link_pulled_and_back_reconnects_with_stop_first(tmp_path: 
         run = await body.play_motion("dance")
         await asyncio.sleep(1.0)
         first.stop()  # the adapter is pulled mid-dance
-        result = await asyncio.wait_for(run.wait(), 2)
+        t_pulled = time.monotonic()
+        result = await asyncio.wait_for(run.wait(), 5)
         assert result.outcome is Outcome.ABORTED
-        assert any(s == "lost" for _, s in states)
+        lost_at = [t for t, s in states if s == "lost"]
+        assert lost_at and lost_at[0] - t_pulled < 0.5
         assert not body.body_connected
         second = start_emulator(tmp_path / "b.jsonl", "--link", str(link))
         t_back = time.monotonic()
@@ -112,6 +114,12 @@ async def test_serial_link_pulled_and_back_reconnects_with_stop_first(tmp_path: 
             assert (await again.wait()).outcome is Outcome.FINISHED
             await asyncio.sleep(0.1)
             assert [f["code"] for f in second.frames()] == ["00000+", "01000+", "00100+", "00000+"]
+            # Pulled while idle: seen at once too (a hang-up on the fd), not at the next command.
+            states.clear()
+            second.stop()
+            t_pulled = time.monotonic()
+            await asyncio.sleep(0.5)
+            assert [s for _, s in states][:1] == ["lost"] and states[0][0] - t_pulled < 0.5
         finally:
             second.stop()
     finally:

@@ -127,27 +127,32 @@ def mutant_indices(rng: np.random.Generator, size: int) -> np.ndarray:
 def make_children(
     rng: np.random.Generator, parents: np.ndarray, bounds: Bounds, config: DEConfig = DEConfig()
 ) -> np.ndarray:
-    """One trial vector per parent: rand/1 mutation (eq. 4) then binomial crossover (eq. 5)."""
+    """One trial vector per parent: rand/1 mutation (eq. 4) then binomial crossover (eq. 5).
+
+    The draws come in scipy's order (the three indices per target, the forced genes, the
+    crossover draws, one redraw per gene out of bounds): with the same random numbers (and
+    scipy's way of picking the indices) this makes scipy's trial vectors.
+    """
     size, dims = parents.shape
     if size < 4:
         raise DesignError(f"DE needs at least 4 parents, got {size}")
     picks = mutant_indices(rng, size)
     mutants = parents[picks[:, 0]] + config.f * (parents[picks[:, 1]] - parents[picks[:, 2]])
-    cross = rng.random((size, dims)) <= config.cr
     forced = rng.integers(0, dims, size=size)
+    cross = rng.random((size, dims)) <= config.cr
     cross[np.arange(size), forced] = True
     trials = np.where(cross, mutants, parents)
     return _into_bounds(rng, trials, bounds, config.boundary)
 
 
 def _into_bounds(rng: np.random.Generator, x: np.ndarray, bounds: Bounds, boundary: Boundary) -> np.ndarray:
-    lo, hi = bounds.lo, bounds.hi
+    lo, hi = np.broadcast_to(bounds.lo, x.shape), np.broadcast_to(bounds.hi, x.shape)
     if boundary == "clip":
         return np.clip(x, lo, hi)
     out = (x < lo) | (x > hi)
     if out.any():
-        redraw = lo + rng.random(x.shape) * (hi - lo)
-        x = np.where(out, redraw, x)
+        x = x.copy()
+        x[out] = lo[out] + rng.random(np.count_nonzero(out)) * (hi[out] - lo[out])
     return x
 
 
@@ -159,6 +164,9 @@ def round_genes(x: Sequence[float] | np.ndarray, bounds: Bounds | None = None) -
     return tuple(int(v) for v in r)
 
 
+StopReason = Literal["budget", "target", "converged", "collapsed"]
+
+
 @dataclass(slots=True)
 class MinimizeResult:
     x: np.ndarray
@@ -167,6 +175,18 @@ class MinimizeResult:
     generations: int
     evaluations_to_target: int | None = None
     best_by_evaluation: list[tuple[int, float]] = field(default_factory=list)
+    stop: StopReason = "budget"
+
+
+def _best_first(parents: np.ndarray, scores: np.ndarray) -> None:
+    """Swap the best parent into row 0, as scipy's solver does after every generation.
+
+    rand/1 picks rows uniformly, so the order changes no distribution; it only makes a run fed
+    scipy's random numbers the very run scipy makes (tests/design/test_de_vs_scipy.py).
+    """
+    i = int(np.argmin(scores))
+    parents[[0, i]] = parents[[i, 0]]
+    scores[[0, i]] = scores[[i, 0]]
 
 
 def minimize(
@@ -178,16 +198,23 @@ def minimize(
     max_evaluations: int = 10_000,
     target: float | None = None,
     around: Sequence[float] | None = None,
+    tol: float = 0.0,
+    atol: float = 0.0,
     progress: Callable[[int, float], None] | None = None,
 ) -> MinimizeResult:
     """Non-interactive DE with greedy pairwise selection (a child replaces its parent if not worse).
 
     Updating is per generation (all children come from the same parents), like the paired
-    comparison the user sees. Stops after `max_evaluations` (initial population included) or
-    as soon as a generation in which an evaluation reached `target` is done
-    (`evaluations_to_target` is that evaluation's number), or when the population has
-    collapsed onto one point (no child can differ from its parent any more).
+    comparison the user sees. After each generation it stops when the next one would exceed
+    `max_evaluations` (initial population included); when an evaluation of that generation
+    reached `target` (`evaluations_to_target` is that evaluation's number); or, with scipy's
+    convergence rule, when the parents' scores have ``std <= atol + tol * |mean|``. With both 0
+    (the default, and scipy's ``tol=0``) that means every parent scores the same: a population
+    shrunk into one flat spot, whose children can no longer improve it measurably. It also
+    stops when the parents are all identical (their std can be a rounding error above 0).
     """
+    if not (tol >= 0 and atol >= 0):
+        raise DesignError(f"DE tolerances must be >= 0, got tol={tol}, atol={atol}")
     b = bounds if isinstance(bounds, Bounds) else Bounds.of(bounds)
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
     evaluations = 0
@@ -208,18 +235,28 @@ def minimize(
 
     parents = initial_population(rng, b, config.population, around=around)
     scores = np.array([evaluate(p) for p in parents])
+    _best_first(parents, scores)
     generations = 0
-    while evaluations + config.population <= max_evaluations and reached is None:
+    stop: StopReason = "budget" if reached is None else "target"
+    while reached is None and evaluations + config.population <= max_evaluations:
         children = make_children(rng, parents, b, config)
         child_scores = np.array([evaluate(c) for c in children])
         better = child_scores <= scores
         parents = np.where(better[:, None], children, parents)
         scores = np.where(better, child_scores, scores)
+        _best_first(parents, scores)
         generations += 1
         if progress is not None:
             progress(evaluations, best)
+        if reached is not None:
+            stop = "target"
+            break
+        if np.std(scores) <= atol + tol * abs(np.mean(scores)):
+            stop = "converged"
+            break
         if np.all(parents == parents[0]):
-            break  # collapsed: every child would equal its parent from now on
+            stop = "collapsed"  # every child would equal its parent from now on
+            break
     i = int(np.argmin(scores))
     return MinimizeResult(
         x=parents[i].copy(),
@@ -228,4 +265,5 @@ def minimize(
         generations=generations,
         evaluations_to_target=reached,
         best_by_evaluation=trace,
+        stop=stop,
     )

@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import select
 from dataclasses import dataclass
 
 import serial
@@ -15,6 +16,8 @@ from babi.protocol import MotorCode
 from babi.transport import LostCallback, ensure_code
 
 log = logging.getLogger(__name__)
+
+HANGUP_POLL_S = 0.1
 
 
 @dataclass(frozen=True, slots=True)
@@ -84,21 +87,40 @@ class SerialTransport:
         self._lost = callback
 
     async def _watch_reads(self) -> None:
-        """Read (and drop) what the chip says back; EOF or an error is a lost link."""
+        """Read (and drop) what the chip says back; EOF, a read error or a hang-up on the
+        device is a lost link, seen while idle too, not only at the next write."""
         assert self._reader is not None
         error: BaseException | None = None
+        reads = asyncio.ensure_future(self._read_until_eof())
+        hangup = asyncio.ensure_future(self._poll_hangup())
         try:
-            while True:
-                data = await self._reader.read(256)
-                if not data:
-                    break
-                log.debug("chip says %r", data)
-        except asyncio.CancelledError:
-            raise
-        except Exception as exc:
-            error = exc
+            done, _ = await asyncio.wait({reads, hangup}, return_when=asyncio.FIRST_COMPLETED)
+            error = next(iter(done)).exception()
+        finally:
+            for task in (reads, hangup):
+                task.cancel()
+            await asyncio.gather(reads, hangup, return_exceptions=True)
         if not self._closing:
-            self._mark_lost(error or LinkLostError(f"serial port {self.config.port} closed (EOF)"))
+            self._mark_lost(error or LinkLostError(f"serial port {self.config.port} went away"))
+
+    async def _read_until_eof(self) -> None:
+        assert self._reader is not None
+        while data := await self._reader.read(256):
+            log.debug("chip says %r", data)
+
+    async def _poll_hangup(self) -> None:
+        """A pulled USB adapter or a closed pty sets POLLHUP/POLLERR on the fd."""
+        transport = self._writer.transport if self._writer is not None else None
+        device = getattr(transport, "serial", None)
+        fd = getattr(device, "fd", None)
+        if fd is None:
+            await asyncio.Event().wait()
+        poller = select.poll()
+        poller.register(fd, select.POLLHUP | select.POLLERR | select.POLLNVAL)
+        while True:
+            if poller.poll(0):
+                raise LinkLostError(f"serial port {self.config.port} hung up (device gone)")
+            await asyncio.sleep(HANGUP_POLL_S)
 
     def _mark_lost(self, exc: BaseException | None) -> None:
         if self._writer is None:

@@ -2,6 +2,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy import stats
+from scipy.optimize import differential_evolution
 
 from babi.design.de import (
     Bounds,
@@ -128,3 +130,50 @@ def test_bad_bounds_are_a_clear_error() -> None:
         Bounds.of([(0, 1), (3, 3)])
     with pytest.raises(DesignError, match="expected 10 genes"):
         B10.check([1, 2, 3])
+
+
+def test_crossover_takes_cr_plus_the_forced_gene_from_the_mutant() -> None:
+    # Wide bounds: no mutant gene is ever out of bounds, so every changed gene is a mutant gene.
+    wide = Bounds.uniform(10, -1000, 1000)
+    rng = np.random.default_rng(11)
+    parents = initial_population(np.random.default_rng(12), Bounds.uniform(10, 0, 10), 10)
+    changed = np.mean([(make_children(rng, parents, wide, DEConfig(cr=0.5)) != parents).mean() for _ in range(400)])
+    # P(gene from mutant) = CR + (1 - CR) / D = 0.55; 40,000 genes give a standard error of 0.0025
+    assert changed == pytest.approx(0.55, abs=0.01)
+
+
+def test_out_of_bounds_mutant_genes_are_redrawn_uniformly_and_the_rest_kept() -> None:
+    bounds = Bounds.uniform(10, 0, 10)
+    parents = initial_population(np.random.default_rng(2), bounds, 10)
+    cfg = DEConfig(f=1.5, cr=1.0, boundary="random")
+    redrawn: list[np.ndarray] = []
+    for seed in range(200):
+        kids = make_children(np.random.default_rng(seed), parents, bounds, cfg)
+        picks = mutant_indices(np.random.default_rng(seed), 10)  # the same first draws as make_children
+        mutants = parents[picks[:, 0]] + 1.5 * (parents[picks[:, 1]] - parents[picks[:, 2]])
+        out = (mutants < 0) | (mutants > 10)
+        assert np.array_equal(kids[~out], mutants[~out])
+        redrawn.append(kids[out])
+    values = np.concatenate(redrawn)
+    assert len(values) > 1000
+    assert stats.kstest(values, stats.uniform(0, 10).cdf).pvalue > 0.01
+
+
+def test_minimize_stops_like_scipy_when_every_parent_scores_the_same() -> None:
+    # scipy with tol=0, atol=0 stops after the first generation in which the scores' std is 0.
+    flat = lambda x: 1.0  # noqa: E731
+    ours = minimize(flat, [(-1, 1)] * 5, seed=0, max_evaluations=1000)
+    theirs = differential_evolution(  # NP = popsize * D = 10
+        flat, [(-1, 1)] * 5, strategy="rand1bin", popsize=2, mutation=0.5, recombination=0.5,
+        updating="deferred", init="random", polish=False, tol=0, atol=0, maxiter=100, rng=0,
+    )
+    assert ours.stop == "converged"
+    assert ours.evaluations == theirs.nfev == 20  # 10 initial + one generation of 10
+
+
+def test_minimize_reports_why_it_stopped() -> None:
+    sphere = lambda x: float(np.dot(x, x))  # noqa: E731
+    assert minimize(sphere, [(-1, 1)] * 3, seed=1, max_evaluations=100).stop == "budget"
+    assert minimize(sphere, [(-1, 1)] * 3, seed=1, max_evaluations=10_000, target=1e-2).stop == "target"
+    with pytest.raises(DesignError, match="tolerances"):
+        minimize(sphere, [(-1, 1)] * 3, tol=-1.0)

@@ -75,7 +75,7 @@ def test_listen_errors_name_the_problem(tmp_path: Path) -> None:
     out = babi("listen", "--standalone")
     assert out.returncode == 1 and b"give a WAV file, - for stdin, or --mic" in out.stderr
     out = babi("listen", str(tmp_path / "nope.wav"))
-    assert out.returncode == 1 and b"--standalone" in out.stderr
+    assert out.returncode == 1 and b"no such WAV file" in out.stderr
 
 
 def test_listen_mic_with_an_unknown_device_lists_the_devices(tmp_path: Path) -> None:
