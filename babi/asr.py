@@ -19,6 +19,7 @@ import json
 import logging
 import threading
 import time
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from enum import Enum
@@ -55,6 +56,15 @@ class AsrConfig:
     early_commit_silence_ms: int = 120
     """Silence the VAD must have heard after the speech before an early commit: what
     lets the grammar partial settle (see docs/voice.md for the measurements)."""
+    renew_after_s: float = 0.5
+    """Replace each KaldiRecognizer with a fresh one, between utterances, once it has
+    decoded this much audio (what keeps RSS near the loaded figure; see docs/voice.md);
+    0 never (vosk then renews after about 10 minutes itself)."""
+    command_end_silence_ms: int = 200
+    """When the grammar partial is one command phrase with unknown words around it
+    ("[unk] come on"), which early commit refuses, end the utterance after this much
+    silence instead of the VAD's ``end_silence_ms``, and decide on the final results as
+    usual; 0 turns it off."""
 
     def __post_init__(self) -> None:
         try:
@@ -65,6 +75,10 @@ class AsrConfig:
             raise ConfigError(f"voice.asr.sample_rate must be {SAMPLE_RATE} (sources resample to it), got {self.sample_rate}")
         if self.early_commit_ms < 0:
             raise ConfigError(f"voice.asr.early_commit_ms must not be negative, got {self.early_commit_ms}")
+        if self.renew_after_s < 0:
+            raise ConfigError(f"voice.asr.renew_after_s must not be negative, got {self.renew_after_s}")
+        if self.command_end_silence_ms < 0:
+            raise ConfigError(f"voice.asr.command_end_silence_ms must not be negative, got {self.command_end_silence_ms}")
         if self.early_commit_silence_ms < 0:
             raise ConfigError(f"voice.asr.early_commit_silence_ms must not be negative, got {self.early_commit_silence_ms}")
         if self.model_path is not None:
@@ -127,15 +141,32 @@ def load_model(path: Path) -> Any:
 
 
 class _Stream:
-    """One KaldiRecognizer and the text of the segments it already closed."""
+    """One KaldiRecognizer and the text of the segments it already closed.
 
-    def __init__(self, recognizer: Any) -> None:
-        self.rec = recognizer
+    `renew` replaces the KaldiRecognizer with a fresh one: each recognizer composes its
+    decoding graph lazily and caches every state it ever expanded (RSS grows by
+    100-170 MB over the benchmark, alphacep/vosk-api#209); vosk itself only rebuilds it
+    after about 10 minutes of audio.
+    """
+
+    def __init__(self, factory: Callable[[], Any]) -> None:
+        self._factory = factory
+        self.rec = factory()
         self.segments: list[str] = []
+        self.audio_s = 0.0
+        """Audio decoded since the recognizer was made."""
+        self.renewals = 0
 
     def accept(self, pcm: bytes) -> None:
+        self.audio_s += len(pcm) / (2 * SAMPLE_RATE)
         if self.rec.AcceptWaveform(pcm):
             self._keep(self.rec.Result())
+
+    def renew(self) -> None:
+        self.rec = None
+        self.rec = self._factory()
+        self.audio_s = 0.0
+        self.renewals += 1
 
     def _keep(self, result_json: str) -> None:
         text = json.loads(result_json).get("text", "")
@@ -164,6 +195,11 @@ class RecognizerStats:
     busy_s: float = 0.0
     """Worker-thread time spent in vosk."""
     utterances: int = 0
+
+
+def _log_renew_failure(future: asyncio.Future[Any]) -> None:
+    if not future.cancelled() and future.exception() is not None:
+        log.error("renewing a vosk recognizer failed", exc_info=future.exception())
 
 
 class Recognizer:
@@ -218,9 +254,9 @@ class Recognizer:
         rate = float(self.config.sample_rate)
         if self.config.mode is not AsrMode.FREE:
             grammar = json.dumps([*self.phrases, UNK])
-            self._grammar = _Stream(vosk.KaldiRecognizer(model, rate, grammar))
+            self._grammar = _Stream(lambda: vosk.KaldiRecognizer(model, rate, grammar))
         if self.config.mode is not AsrMode.GRAMMAR:
-            self._free = _Stream(vosk.KaldiRecognizer(model, rate))
+            self._free = _Stream(lambda: vosk.KaldiRecognizer(model, rate))
 
     async def _call(self, fn: Any, *args: Any) -> Any:
         if self._lead_executor is None:
@@ -282,7 +318,25 @@ class Recognizer:
                 free = await self._call(self._timed, self._free.final)
         self._dirty = False
         self.stats.utterances += 1
+        self._renew_worn()
         return self.choose(grammar, free)
+
+    def _renew_worn(self) -> None:
+        """Queue fresh recognizers behind the utterance just closed: the result is not
+        held up, and the next utterance's audio waits in the same FIFO for the few
+        milliseconds it takes."""
+        limit = self.config.renew_after_s
+        if limit <= 0:
+            return
+        loop = asyncio.get_running_loop()
+        for stream, executor in ((self._grammar, self._lead_executor), (self._free, self._side_executor or self._lead_executor)):
+            if stream is None or executor is None or stream.audio_s < limit:
+                continue
+            future = loop.run_in_executor(executor, self._timed, stream.renew)
+            if executor is self._side_executor:
+                self._side_pending.append(future)
+            else:
+                future.add_done_callback(_log_renew_failure)
 
     async def reset(self) -> None:
         """Drop the current utterance unheard."""
@@ -295,6 +349,7 @@ class Recognizer:
                 await asyncio.get_running_loop().run_in_executor(self._side_executor, self._free.reset)
             else:
                 await self._call(self._free.reset)
+        self._renew_worn()
 
     def choose(self, grammar: str | None, free: str | None) -> Hypothesis:
         if self.config.mode is AsrMode.GRAMMAR:
@@ -305,6 +360,11 @@ class Recognizer:
         if command is not None:
             return Hypothesis(command, AsrMode.GRAMMAR, grammar_text=grammar, free_text=free)
         return Hypothesis(free or "", AsrMode.FREE, grammar_text=grammar, free_text=free)
+
+    @property
+    def renewals(self) -> int:
+        """How many times a KaldiRecognizer was replaced by a fresh one."""
+        return sum(s.renewals for s in (self._grammar, self._free) if s is not None)
 
     @property
     def partial_mode(self) -> AsrMode:

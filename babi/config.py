@@ -162,8 +162,22 @@ class VoiceConfig:
     half_duplex: bool = True
     """While BaBi speaks, ignore what the microphone hears except the stop words."""
     stop_words: tuple[str, ...] = ("stop",)
+    noise_suppression: int = 4
+    """WebRTC noise suppression before the VAD and the recognizer: 0 off, 1 (mild) .. 4."""
+    auto_gain_dbfs: int = 0
+    """WebRTC automatic gain towards this many dB below full scale: 0 off, 1 .. 31."""
     vad: VadConfig = field(default_factory=VadConfig)
     asr: AsrConfig = field(default_factory=AsrConfig)
+
+    def __post_init__(self) -> None:
+        self.cleanup  # checks the ranges, naming the key
+
+    @property
+    def cleanup(self) -> Any:
+        """What `VoiceFrontEnd(cleanup=...)` takes."""
+        from babi.audio.cleanup import CleanupConfig
+
+        return CleanupConfig(self.noise_suppression, self.auto_gain_dbfs)
 
 
 @dataclass(frozen=True)

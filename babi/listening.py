@@ -78,7 +78,7 @@ class VoiceInput:
         front = VoiceFrontEnd(
             source, self.config.vad, self.config.asr, commands=self.commands, on_heard=self._on_heard,
             is_speaking=self.is_speaking if self.config.half_duplex else (lambda: False),
-            stop_words=self.config.stop_words,
+            stop_words=self.config.stop_words, cleanup=self.config.cleanup,
         )
         try:
             await front.run()
@@ -107,6 +107,6 @@ async def listen_file(path: Path, config: VoiceConfig, intents: IntentStage, bus
     source = WavFileSource(path, frame_ms=config.vad.frame_ms, realtime=realtime)
     front = VoiceFrontEnd(source, config.vad, config.asr, commands=commands, on_heard=on_heard,
                           is_speaking=is_speaking if config.half_duplex and realtime else (lambda: False),
-                          stop_words=config.stop_words)
+                          stop_words=config.stop_words, cleanup=config.cleanup)
     await front.run()
     return records

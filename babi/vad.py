@@ -75,6 +75,8 @@ class EndReason(str, Enum):
     MAX_LENGTH = "max_length"
     FLUSH = "flush"
     """The input ended mid-utterance."""
+    COMMAND_SILENCE = "command_silence"
+    """Ended by the front end: a command phrase was heard and a shorter silence followed."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -129,6 +131,12 @@ class Segmenter(Generic[T]):
             self._reset()
             return []
         return [self._end(EndReason.FLUSH)]
+
+    def end_now(self, reason: EndReason) -> End:
+        """End the open utterance here (the front end knows more than the VAD does)."""
+        if not self.in_utterance:
+            raise ValueError("no utterance to end")
+        return self._end(reason)
 
     def _in_silence(self, duration_ms: float, is_speech: bool, payload: T) -> list[Decision[T]]:
         cfg = self.config

@@ -1,11 +1,15 @@
-"""The voice front end: audio source -> VAD -> vosk -> `Heard`, one utterance at a time.
+"""The voice front end: audio source -> cleanup -> VAD -> vosk -> `Heard`, one utterance at a time.
+
+The cleanup stage (`babi.audio.cleanup`, WebRTC noise suppression) runs before the VAD
+as well as the recognizer, so both hear the same cleaned audio (figures in docs/voice.md).
 
 Recognition only runs on speech: silence frames go to the VAD and nowhere else. A
 command can be committed early, before the end-of-utterance silence, when the
 recognizer's partial text is exactly a command phrase, has not changed for
 ``early_commit_ms`` and the VAD has heard that much silence after it: this is what keeps
 "open" -> first motor code within the 300 ms budget while chat still waits for a real
-pause.
+pause. A partial that holds one command among unknown words ("[unk] open") is not
+committed, but ends the utterance after the shorter ``command_end_silence_ms``.
 
 Half duplex: while the robot speaks (`is_speaking()`), its own voice reaches the
 microphone, so only a stop word gets through (barge-in); everything else is dropped.
@@ -21,9 +25,10 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from babi.asr import AsrConfig, AsrMode, Hypothesis, Recognizer, command_in, normalize, strip_unk
+from babi.audio.cleanup import AudioCleaner, CleanupConfig
 from babi.audio.source import AudioFrame, AudioSource, Framer
 from babi.intents import DEFAULT_COMMANDS as BUILTIN_COMMANDS
-from babi.vad import End, Segmenter, SpeechDetector, Start, VadConfig
+from babi.vad import End, EndReason, Segmenter, SpeechDetector, Start, VadConfig
 
 log = logging.getLogger(__name__)
 
@@ -112,6 +117,7 @@ class VoiceFrontEnd:
         is_speaking: Callable[[], bool] = lambda: False,
         stop_words: Sequence[str] = ("stop",),
         recognizer: Recognizer | None = None,
+        cleanup: CleanupConfig | None = None,
     ) -> None:
         self.source = source
         self.vad_config = vad_config or VadConfig()
@@ -122,6 +128,7 @@ class VoiceFrontEnd:
         self.is_speaking = is_speaking
         self.stats = FrontEndStats()
         self._phrases = tuple(dict.fromkeys([*self.commands, *self.stop_words]))
+        self.cleanup_config = cleanup or CleanupConfig()
         self._recognizer = recognizer
         self._owns_recognizer = recognizer is None
         self._detector = SpeechDetector(self.vad_config.aggressiveness, self.vad_config.frame_ms)
@@ -165,8 +172,11 @@ class VoiceFrontEnd:
     async def _listen(self, asr: Recognizer) -> None:
         frame_s = self.vad_config.frame_ms / 1000
         last: AudioFrame | None = None
+        cleaner = AudioCleaner(self.cleanup_config) if self.cleanup_config.enabled else None
         async with self.source:
             async for frame in self._vad_frames(self.source):
+                if cleaner is not None:
+                    frame = cleaner.frame(frame)
                 last = frame
                 self.stats.frames += 1
                 is_speech = self._detector.is_speech(frame.pcm)
@@ -226,6 +236,17 @@ class VoiceFrontEnd:
                 self._emit(utt, hyp.text, hyp, frame, early=False, end_reason=decision.reason.value)
             return
         await self._feed(asr, *decision.frame)
+        if self._utt is utt and self._command_heard_then_silence(utt):
+            await self._on_decision(asr, self._segmenter.end_now(EndReason.COMMAND_SILENCE), frame, frame_s)
+
+    def _command_heard_then_silence(self, utt: _Utterance) -> bool:
+        need = self.asr_config.command_end_silence_ms
+        if need <= 0 or utt.committed or self._segmenter.trailing_silence_ms + 1e-9 < need:
+            return False
+        if self._segmenter.voiced_ms < self.vad_config.min_speech_ms:
+            return False
+        phrases = self.stop_words if utt.while_speaking else self._phrases
+        return command_in(strip_unk(utt.partial), phrases) is not None
 
     async def _feed(self, asr: Recognizer, frame: AudioFrame, is_speech: bool) -> None:
         utt = self._utt

@@ -36,6 +36,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from babi.asr import AsrConfig, Recognizer  # noqa: E402
 from babi.audio import PcmBufferSource  # noqa: E402
+from babi.audio.cleanup import CleanupConfig  # noqa: E402
 from babi.audio.source import AudioFrame, float_to_pcm16  # noqa: E402
 from babi.audio.synthetic import Clip, make_clip, silence  # noqa: E402
 from babi.vad import VadConfig  # noqa: E402
@@ -88,11 +89,17 @@ def _contains(text: str, phrase: str) -> bool:
     return f" {phrase} " in f" {text} "
 
 
-def corpus(quick: bool = False) -> list[tuple[float | None, list[tuple[str, Clip]]]]:
-    """Clean clips, grouped by the SNR their stream will be mixed at."""
-    commands, chat, voices, snrs = COMMANDS, CHAT, VOICES, SNRS
+def corpus(
+    quick: bool = False, snrs: list[float | None] | None = None, noise_seeds: int = 1
+) -> list[tuple[float | None, list[tuple[str, Clip]]]]:
+    """Clean clips, grouped by the SNR their stream will be mixed at; each noisy SNR
+    `noise_seeds` times (the stream's seed is its group's index, so each gets other noise)."""
+    commands, chat, voices = COMMANDS, CHAT, VOICES
     if quick:
-        chat, snrs, voices = CHAT[:3], [None, 10.0], VOICES[:2]
+        chat, voices = CHAT[:3], VOICES[:2]
+    if snrs is None:
+        snrs = [None, 10.0] if quick else SNRS
+    snrs = [snr for snr in snrs for _ in range(1 if snr is None else noise_seeds)]
     clean = {
         (kind, text, voice): make_clip(text, voice=voice, rate=rate)
         for voice, rate in voices
@@ -153,6 +160,7 @@ async def measure(
     asr: AsrConfig | None = None,
     progress: bool = True,
     seed: int = 0,
+    cleanup: CleanupConfig | None = None,
 ) -> tuple[list[Result], dict[str, float]]:
     """Stream the clips back to back through one VoiceFrontEnd; one Result per clip."""
     pcm, spans = make_stream(items, snr_db, seed)
@@ -202,7 +210,7 @@ async def measure(
     cpu0 = time.process_time()
     wall0 = time.perf_counter()
     front = VoiceFrontEnd(
-        source, vad, asr, commands=DEFAULT_COMMANDS, on_heard=handle, recognizer=recognizer
+        source, vad, asr, commands=DEFAULT_COMMANDS, on_heard=handle, recognizer=recognizer, cleanup=cleanup
     )
     await front.run()
     advance(float("inf"))
@@ -222,7 +230,9 @@ async def measure(
     return results, figures
 
 
-async def idle_cpu(recognizer: Recognizer, seconds: float = 60.0) -> dict[str, float]:
+async def idle_cpu(
+    recognizer: Recognizer, seconds: float = 60.0, cleanup: CleanupConfig | None = None, vad: VadConfig | None = None
+) -> dict[str, float]:
     """CPU per audio second on silence and on low noise (recognition must stay off)."""
     out: dict[str, float] = {}
     for label, noise_dbfs in (("silence", None), ("noise_-50dBFS", -50.0)):
@@ -232,7 +242,7 @@ async def idle_cpu(recognizer: Recognizer, seconds: float = 60.0) -> dict[str, f
         async def ignore(_: Heard) -> None:
             return None
 
-        front = VoiceFrontEnd(source, on_heard=ignore, recognizer=recognizer)
+        front = VoiceFrontEnd(source, vad, on_heard=ignore, recognizer=recognizer, cleanup=cleanup)
         cpu0 = time.process_time()
         await front.run()
         cpu = time.process_time() - cpu0
@@ -280,6 +290,9 @@ def summarize(results: list[Result], figures: dict[str, float]) -> dict[str, Any
             [r.latency_s for r in commands if r.latency_s is not None and r.early_commit]
         ),
         "chat": percentiles([r.latency_s for r in chat if r.latency_s is not None]),
+        "command_audio_wait": percentiles(
+            [r.audio_wait_s for r in commands if r.audio_wait_s is not None and r.correct]
+        ),
         "command_early_commit_audio_wait": percentiles(
             [r.audio_wait_s for r in commands if r.audio_wait_s is not None and r.early_commit]
         ),
@@ -347,14 +360,20 @@ def plot(results: list[Result], path: Path) -> None:
 async def run(args: argparse.Namespace, on_heard: HeardHook | None = None) -> dict[str, Any]:
     rss_before = rss_mb()
     phrases = list(DEFAULT_COMMANDS)
-    asr = AsrConfig(early_commit_ms=args.early_commit_ms, early_commit_silence_ms=args.early_commit_silence_ms)
+    asr = AsrConfig(early_commit_ms=args.early_commit_ms, early_commit_silence_ms=args.early_commit_silence_ms,
+                    command_end_silence_ms=args.command_end_silence_ms, renew_after_s=args.renew_after_s)
+    cleanup = CleanupConfig(args.noise_suppression, args.auto_gain_dbfs)
+    vad = VadConfig(end_silence_ms=args.end_silence_ms)
     recognizer = Recognizer(asr, phrases)
     async with recognizer:
         rss_loaded = rss_mb()
-        groups = corpus(args.quick)
+        snrs = None if args.snr is None else [None if v == "clean" else float(v) for v in args.snr]
+        groups = corpus(args.quick, snrs, args.noise_seeds)
         print(f"synthesized {sum(len(g) for _, g in groups)} utterances", file=sys.stderr)
+        rss_corpus = rss_mb()
         results: list[Result] = []
         figures: dict[str, float] = {}
+        rss_groups: list[float] = []
         for seed, (snr, items) in enumerate(groups):
             got, figs = await measure(
                 items,
@@ -362,16 +381,27 @@ async def run(args: argparse.Namespace, on_heard: HeardHook | None = None) -> di
                 on_heard=on_heard,
                 realtime=not args.fast,
                 recognizer=recognizer,
+                vad=vad,
                 asr=asr,
                 progress=not args.no_progress,
                 seed=seed,
+                cleanup=cleanup,
             )
             results += got
+            rss_groups.append(round(rss_mb(), 1))
             for key, value in figs.items():
                 figures[key] = figures.get(key, 0.0) + value
         summary = summarize(results, figures)
-        summary["idle"] = await idle_cpu(recognizer, args.idle_seconds)
-        summary["rss_mb"] = {"before_model": round(rss_before, 1), "model_loaded": round(rss_loaded, 1), "end": round(rss_mb(), 1)}
+        summary["idle"] = await idle_cpu(recognizer, args.idle_seconds, cleanup, vad)
+        summary["settings"] = {"noise_suppression": cleanup.noise_suppression, "auto_gain_dbfs": cleanup.auto_gain_dbfs,
+                               "end_silence_ms": vad.end_silence_ms, "early_commit_ms": asr.early_commit_ms,
+                               "early_commit_silence_ms": asr.early_commit_silence_ms,
+                               "command_end_silence_ms": asr.command_end_silence_ms,
+                               "renew_after_s": asr.renew_after_s}
+        summary["recognizer_renewals"] = recognizer.renewals
+        summary["rss_mb"] = {"before_model": round(rss_before, 1), "model_loaded": round(rss_loaded, 1),
+                             "corpus_built": round(rss_corpus, 1), "end": round(rss_mb(), 1),
+                             "after_each_stream": rss_groups}
     summary["cores"] = os.cpu_count()
     if not args.fast:
         plot(results, Path(args.png))
@@ -401,7 +431,8 @@ def print_table(s: dict[str, Any]) -> None:
           f"{idle['noise_-50dBFS_cpu_per_audio_s'] * 1000:.2f} ms per audio s "
           f"({idle['noise_-50dBFS_recognized_s']:.2f} s recognized, {idle['noise_-50dBFS_utterances']} utterances)")
     r = s["rss_mb"]
-    print(f"RSS: {r['before_model']} MB before the model, {r['model_loaded']} MB loaded, {r['end']} MB at the end")
+    print(f"RSS: {r['before_model']} MB before the model, {r['model_loaded']} MB loaded, {r['corpus_built']} MB with "
+          f"the benchmark's clips, {r['end']} MB at the end (after each stream: {r['after_each_stream']})")
     if "png" in s:
         print(f"latency plot: {s['png']}")
 
@@ -463,6 +494,17 @@ def main(argv: list[str] | None = None, on_heard: HeardHook | None = None) -> in
     parser.add_argument("--no-progress", action="store_true")
     parser.add_argument("--no-daemon", action="store_true",
                         help="the front end alone (no intent / first-code columns, no emulator)")
+    parser.add_argument("--snr", nargs="+", metavar="DB", help='SNRs to run ("clean" or dB; default: clean 20 10)')
+    parser.add_argument("--noise-seeds", type=int, default=1,
+                        help="run each noisy SNR this many times, each with other noise (tighter accuracy figures)")
+    parser.add_argument("--noise-suppression", type=int, default=CleanupConfig().noise_suppression,
+                        help="WebRTC noise suppression 0 (off) .. 4 before VAD and ASR")
+    parser.add_argument("--auto-gain-dbfs", type=int, default=CleanupConfig().auto_gain_dbfs,
+                        help="WebRTC automatic gain target, dB below full scale (0: off)")
+    parser.add_argument("--end-silence-ms", type=int, default=VadConfig().end_silence_ms)
+    parser.add_argument("--renew-after-s", type=float, default=AsrConfig().renew_after_s,
+                        help="fresh KaldiRecognizers after this much decoded audio (0: never)")
+    parser.add_argument("--command-end-silence-ms", type=int, default=AsrConfig().command_end_silence_ms)
     parser.add_argument("--early-commit-ms", type=int, default=AsrConfig().early_commit_ms)
     parser.add_argument("--early-commit-silence-ms", type=int, default=AsrConfig().early_commit_silence_ms)
     args = parser.parse_args(argv)

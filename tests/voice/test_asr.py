@@ -113,3 +113,35 @@ def test_config_is_validated() -> None:
         AsrConfig(early_commit_silence_ms=-5)
     with pytest.raises(ConfigError, match="command phrase"):
         Recognizer(AsrConfig(mode="grammar"), [])
+
+
+@pytest.mark.parametrize("mode", ["both", "grammar"])
+async def test_worn_recognizers_are_renewed_between_utterances_and_keep_working(model_path: Path, mode: str) -> None:
+    config = AsrConfig(model_path=model_path, mode=mode, renew_after_s=1.0)
+    async with Recognizer(config, list(DEFAULT_COMMANDS)) as rec:
+        texts = []
+        for command in ("open", "close", "sing"):
+            _, text = await recognize(rec, clip(command).pcm)  # each clip is over 1.5 s
+            texts.append(text)
+        await rec.accept(clip("open").pcm[:9600])
+        await rec.reset()
+        _, text = await recognize(rec, clip("come on").pcm)
+        texts.append(text)
+        await rec.reset()  # queued behind the last renewal on each worker
+        # Renewed after each of the four utterances, not after the 0.3 s one dropped.
+        assert rec.renewals == 4 * (2 if mode == "both" else 1)
+    assert texts == ["open", "close", "sing", "come on"]
+
+
+async def test_recognizers_are_kept_when_renewal_is_off(model_path: Path) -> None:
+    async with Recognizer(AsrConfig(model_path=model_path), list(DEFAULT_COMMANDS)) as rec:
+        for command in ("open", "close"):
+            await recognize(rec, clip(command).pcm)
+    assert rec.renewals == 0
+
+
+def test_renewal_and_command_silence_settings_are_checked() -> None:
+    with pytest.raises(ConfigError, match="voice.asr.renew_after_s must not be negative"):
+        AsrConfig(renew_after_s=-1)
+    with pytest.raises(ConfigError, match="voice.asr.command_end_silence_ms must not be negative"):
+        AsrConfig(command_end_silence_ms=-5)

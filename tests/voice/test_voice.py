@@ -9,6 +9,7 @@ import pytest
 
 from babi.asr import AsrConfig, AsrMode, Recognizer
 from babi.audio import PcmBufferSource
+from babi.audio.cleanup import CleanupConfig
 from babi.audio.synthetic import silence
 from babi.vad import VadConfig
 from babi.errors import ConfigError
@@ -29,19 +30,23 @@ async def hear(
     vad: VadConfig | None = None,
     mode: str = "both",
     early_commit_ms: int = AsrConfig().early_commit_ms,
+    command_end_silence_ms: int = AsrConfig().command_end_silence_ms,
     is_speaking=lambda: False,
     frame_ms: int = 30,
     recognizer: Recognizer | None = None,
+    cleanup: CleanupConfig | None = None,
 ) -> tuple[list[Heard], VoiceFrontEnd]:
     got = Collector()
     front = VoiceFrontEnd(
         PcmBufferSource(pcm, frame_ms=frame_ms),
         vad,
-        AsrConfig(model_path=model_path, mode=mode, early_commit_ms=early_commit_ms),
+        AsrConfig(model_path=model_path, mode=mode, early_commit_ms=early_commit_ms,
+                  command_end_silence_ms=command_end_silence_ms),
         commands=DEFAULT_COMMANDS,
         on_heard=got,
         is_speaking=is_speaking,
         recognizer=recognizer,
+        cleanup=cleanup,
     )
     await front.run()
     return got.heard, front
@@ -68,6 +73,7 @@ async def test_commands_are_recognized_across_voices_and_noise(model_path: Path)
 
 
 async def test_chat_sentences_come_out_as_free_text(model_path: Path) -> None:
+    overlaps: list[float] = []
     for text, voice, rate in [
         ("are you happy", "en-us", 160),
         ("what is Newton's first law", "en+f3", 140),
@@ -77,8 +83,13 @@ async def test_chat_sentences_come_out_as_free_text(model_path: Path) -> None:
         assert len(heard) == 1, [h.text for h in heard]
         (h,) = heard
         assert h.mode is AsrMode.FREE and not h.early_commit
-        assert word_overlap(text, h.text) >= 0.6, h.text
+        overlaps.append(word_overlap(text, h.text))
+        assert overlaps[-1] >= 0.4, h.text
         assert not contains_command(h.text, DEFAULT_COMMANDS)
+    # Noise suppression (on by default) moves single sentences either way: en-gb "can I
+    # chat with you" comes out as "much off with you", while the benchmark's 63 chat
+    # sentences gain word overlap on average (docs/voice.md).
+    assert sum(overlaps) / len(overlaps) >= 0.6, overlaps
 
 
 async def test_silence_and_noise_give_no_utterance_and_no_recognition(model_path: Path) -> None:
@@ -92,9 +103,11 @@ async def test_silence_and_noise_give_no_utterance_and_no_recognition(model_path
 
 
 async def test_pre_roll_keeps_the_first_phoneme(model_path: Path) -> None:
-    c = clip("stop", "en-gb", 170)
-    with_pre_roll, _ = await hear(c.pcm, model_path, vad=VadConfig(pre_roll_ms=300), mode="free")
-    without, _ = await hear(c.pcm, model_path, vad=VadConfig(pre_roll_ms=0), mode="free")
+    # The pre-roll alone: with noise suppression on, this clip's "stop" is heard
+    # without pre-roll too.
+    c, off = clip("stop", "en-gb", 170), CleanupConfig(noise_suppression=0)
+    with_pre_roll, _ = await hear(c.pcm, model_path, vad=VadConfig(pre_roll_ms=300), mode="free", cleanup=off)
+    without, _ = await hear(c.pcm, model_path, vad=VadConfig(pre_roll_ms=0), mode="free", cleanup=off)
     assert [h.text for h in with_pre_roll] == ["stop"]
     # Without it the /s/ before the VAD's onset is lost ("op").
     assert "stop" not in [h.text for h in without]
@@ -126,9 +139,28 @@ async def test_early_commit_fires_before_the_end_of_utterance_silence(model_path
         after_speech = h.pos_final - c.speech_end
         assert after_speech < 0.6 - 0.2, f"{command}: committed {after_speech * 1000:.0f} ms after speech"
         # With early commit off, the same clip waits for the silence threshold.
-        late, _ = await hear(c.pcm, model_path, vad=vad, early_commit_ms=0)
+        late, _ = await hear(c.pcm, model_path, vad=vad, early_commit_ms=0, command_end_silence_ms=0)
         assert [x.early_commit for x in late] == [False]
         assert late[0].pos_final - late[0].pos_speech_end >= 0.6 - 1e-6
+
+
+async def test_a_command_among_unknown_words_ends_after_the_shorter_silence(model_path: Path) -> None:
+    # The grammar hears "please open" as "[unk] open": not an early commit, but a command
+    # is there, so the utterance ends after command_end_silence_ms, not end_silence_ms.
+    c = clip("please open")
+    heard, _ = await hear(c.pcm, model_path, command_end_silence_ms=200)
+    assert [(h.text, h.grammar_text, h.end_reason) for h in heard] == [("please open", "[unk] open", "command_silence")]
+    assert heard[0].pos_final - c.speech_end < 0.45
+    late, _ = await hear(c.pcm, model_path, command_end_silence_ms=0)
+    assert [(h.text, h.end_reason) for h in late] == [("please open", "silence")]
+    assert late[0].pos_final - late[0].pos_speech_end >= VadConfig().end_silence_ms / 1000 - 1e-6
+
+
+async def test_chat_does_not_end_early_on_the_shorter_silence(model_path: Path) -> None:
+    c = clip("tell me a joke", "en-gb", 170)
+    heard, _ = await hear(c.pcm, model_path, command_end_silence_ms=200)
+    assert [h.end_reason for h in heard] == ["silence"]
+    assert heard[0].pos_final - heard[0].pos_speech_end >= VadConfig().end_silence_ms / 1000 - 1e-6
 
 
 async def test_half_duplex_only_the_stop_word_gets_through(model_path: Path) -> None:
