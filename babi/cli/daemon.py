@@ -12,6 +12,7 @@ from pathlib import Path
 
 from babi.client import request
 from babi.config import load_config, socket_path
+from babi.errors import BabiError
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -64,27 +65,28 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _call(args: argparse.Namespace, payload: dict) -> dict:
-    return asyncio.run(request(_socket(args), payload, timeout=args.timeout))
+def _call(args: argparse.Namespace, payload: dict, *, check: bool = True) -> dict:
+    """The daemon's reply; with `check`, an ``ok: false`` reply is an error (exit 1)."""
+    reply = asyncio.run(request(_socket(args), payload, timeout=args.timeout))
+    if check and not reply.get("ok"):
+        raise BabiError(str(reply.get("error")))
+    return reply
 
 
 def _say(args: argparse.Namespace) -> int:
-    reply = _call(args, {"type": "say", "text": " ".join(args.text)})
+    reply = _call(args, {"type": "say", "text": " ".join(args.text)}, check=not args.json)
     if args.json:
         print(json.dumps(reply, ensure_ascii=False))
-    elif reply.get("ok"):
+        if not reply.get("ok"):
+            print(f"babi: {reply.get('error')}", file=sys.stderr)
+            return 1
+    else:
         print(reply.get("reply") or f"({reply.get('command') or 'no answer'})")
-    if not reply.get("ok"):
-        print(f"babi: {reply.get('error')}", file=sys.stderr)
-        return 1
     return 0
 
 
 def _status(args: argparse.Namespace) -> int:
     reply = _call(args, {"type": "status"})
-    if not reply.get("ok"):
-        print(f"babi: {reply.get('error')}", file=sys.stderr)
-        return 1
     if args.json:
         print(json.dumps(reply, ensure_ascii=False, indent=2))
         return 0
@@ -95,6 +97,10 @@ def _status(args: argparse.Namespace) -> int:
     print(f"motion: {body['motion'] or 'idle'} (last code {body['last_code'] or '-'}, {body['queued']} queued)")
     print(f"speech: {reply['speech']['engine']}{' (speaking)' if reply['speech']['speaking'] else ''}")
     print(f"chat:   {reply['chat']['backend']}")
+    if reply.get("face"):
+        print(f"face:   {reply['face']['emotion']}{' (talking)' if reply['face']['speaking'] else ''}")
+    voice = reply.get("voice") or {}
+    print(f"voice:  {voice.get('input', 'none')}{' - ' + voice['error'] if voice.get('error') else ''}")
     for plugin in reply["plugins"]:
         mark = "ok" if plugin["loaded"] else f"FAILED: {plugin['error']}"
         print(f"plugin: {plugin['name']} ({mark})")
@@ -102,9 +108,6 @@ def _status(args: argparse.Namespace) -> int:
 
 
 def _stop(args: argparse.Namespace) -> int:
-    reply = _call(args, {"type": "stop"})
-    if not reply.get("ok"):
-        print(f"babi: {reply.get('error')}", file=sys.stderr)
-        return 1
+    _call(args, {"type": "stop"})
     print("stopped")
     return 0
