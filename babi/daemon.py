@@ -9,7 +9,6 @@ fatal error - the motors are stopped, speech is cut and the socket file is remov
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import logging
 import os
 import signal
@@ -335,8 +334,3 @@ def _sync_closer(func: Callable[[], None]) -> Callable[[], Any]:
 
     return close
 
-
-async def serve(config: Config, **kwargs: Any) -> None:
-    daemon = Daemon(config, **kwargs)
-    with contextlib.suppress(asyncio.CancelledError):
-        await daemon.run()

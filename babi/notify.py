@@ -8,7 +8,6 @@ an event-loop task (not a thread) means a blocked loop really does get restarted
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import logging
 import os
 import socket
@@ -51,8 +50,7 @@ class SystemdNotifier:
     async def stopping(self) -> None:
         if self._task is not None:
             self._task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await self._task
+            await asyncio.wait({self._task})
             self._task = None
         self.notify("STOPPING=1")
         if self._sock is not None:

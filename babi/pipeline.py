@@ -160,12 +160,12 @@ class SpeechStage:
     async def interrupt(self) -> None:
         while not self.queue.empty():
             self.queue.get_nowait()
-        if self._current is not None and not self._current.done():
-            self._current.cancel()
+        current = self._current
+        if current is not None and not current.done():
+            current.cancel()
             with contextlib.suppress(Exception):
                 await self.speaker.interrupt()
-            with contextlib.suppress(asyncio.CancelledError, Exception):
-                await self._current
+            await asyncio.wait({current})
 
     async def run(self) -> None:
         loop = asyncio.get_running_loop()

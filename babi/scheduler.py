@@ -115,8 +115,7 @@ class MotionScheduler:
             await self._send_stop()
         if self._worker is not None:
             self._worker.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await self._worker
+            await asyncio.wait({self._worker})
             self._worker = None
 
     async def __aenter__(self) -> MotionScheduler:
@@ -178,8 +177,8 @@ class MotionScheduler:
             return False
         task.cancel(reason)
         # The run's own cleanup sends the stop; wait for it so the caller sees motors stopped.
-        with contextlib.suppress(asyncio.CancelledError):
-            await asyncio.wait({task})
+        # (asyncio.wait does not raise the task's cancellation, only our own.)
+        await asyncio.wait({task})
         return True
 
     async def _work(self) -> None:

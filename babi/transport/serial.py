@@ -74,8 +74,7 @@ class SerialTransport:
         self._closing = True
         if self._watch is not None:
             self._watch.cancel()
-            with contextlib.suppress(asyncio.CancelledError, Exception):
-                await self._watch
+            await asyncio.wait({self._watch})
             self._watch = None
         if self._writer is not None:
             with contextlib.suppress(Exception):
