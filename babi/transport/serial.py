@@ -69,6 +69,11 @@ class SerialTransport:
         except (serial.SerialException, OSError, ConnectionError) as exc:
             self._mark_lost(exc)
             raise LinkLostError(f"serial port {self.config.port}: write failed: {exc}") from None
+        if writer.is_closing():
+            # pyserial-asyncio reports a failed write by closing the transport, not by raising.
+            error = LinkLostError(f"serial port {self.config.port}: write failed (device gone)")
+            self._mark_lost(error)
+            raise error
 
     async def close(self) -> None:
         self._closing = True
