@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from babi.design.atomic_file import write_atomic
+from babi.design.document import read_document
 from babi.errors import DesignError
 
 SCHEMA = "babi.design.cases"
@@ -176,22 +177,7 @@ class CaseBase(Sequence[Case]):
     def from_json(
         cls, text: str, *, source: str, dimensions: int = 10, path: str | Path | None = None
     ) -> CaseBase:
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise DesignError(f"{source}: case base is not valid JSON (corrupt?): {exc}") from None
-        if not isinstance(data, dict) or data.get("schema") != SCHEMA:
-            raise DesignError(f"{source}: not a babi case base (schema must be {SCHEMA!r})")
-        version = data.get("version")
-        if not isinstance(version, int) or isinstance(version, bool):
-            raise DesignError(f"{source}: case base has no integer 'version'")
-        if version > SCHEMA_VERSION:
-            raise DesignError(
-                f"{source}: case base version {version} is newer than this babi understands "
-                f"({SCHEMA_VERSION}); upgrade babi or use another file"
-            )
-        if version < 1:
-            raise DesignError(f"{source}: case base version {version} is not valid")
+        data = read_document(text, source=source, schema=SCHEMA, version=SCHEMA_VERSION, kind="case base")
         dims = data.get("dimensions")
         if dims != dimensions:
             raise DesignError(f"{source}: case base has {dims!r} genes per case, expected {dimensions}")

@@ -23,6 +23,7 @@ import platformdirs
 from babi.design.atomic_file import write_atomic
 from babi.design.face import Frame, face_svg, talking_svg
 from babi.design.genes import Genes, motion_from_genes
+from babi.design.document import read_document
 from babi.errors import DesignError
 from babi.motions import Motion, normalize_name
 
@@ -75,19 +76,7 @@ class Design:
 
     @classmethod
     def from_json(cls, text: str, *, source: str) -> Design:
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise DesignError(f"{source}: design is not valid JSON (corrupt?): {exc}") from None
-        if not isinstance(data, dict) or data.get("schema") != SCHEMA:
-            raise DesignError(f"{source}: not a babi design (schema must be {SCHEMA!r})")
-        version = data.get("version")
-        if not isinstance(version, int) or isinstance(version, bool) or version < 1:
-            raise DesignError(f"{source}: design has no valid integer 'version'")
-        if version > SCHEMA_VERSION:
-            raise DesignError(
-                f"{source}: design version {version} is newer than this babi understands ({SCHEMA_VERSION})"
-            )
+        data = read_document(text, source=source, schema=SCHEMA, version=SCHEMA_VERSION, kind="design")
         name = data.get("name")
         if not isinstance(name, str):
             raise DesignError(f"{source}: field 'name' must be a string")
