@@ -72,15 +72,21 @@ class AsrConfig:
         except ValueError:
             raise ConfigError(f"voice.asr.mode must be grammar, free or both, got {self.mode!r}") from None
         if self.sample_rate != SAMPLE_RATE:
-            raise ConfigError(f"voice.asr.sample_rate must be {SAMPLE_RATE} (sources resample to it), got {self.sample_rate}")
+            raise ConfigError(
+                f"voice.asr.sample_rate must be {SAMPLE_RATE} (sources resample to it), got {self.sample_rate}"
+            )
         if self.early_commit_ms < 0:
             raise ConfigError(f"voice.asr.early_commit_ms must not be negative, got {self.early_commit_ms}")
         if self.renew_after_s < 0:
             raise ConfigError(f"voice.asr.renew_after_s must not be negative, got {self.renew_after_s}")
         if self.command_end_silence_ms < 0:
-            raise ConfigError(f"voice.asr.command_end_silence_ms must not be negative, got {self.command_end_silence_ms}")
+            raise ConfigError(
+                f"voice.asr.command_end_silence_ms must not be negative, got {self.command_end_silence_ms}"
+            )
         if self.early_commit_silence_ms < 0:
-            raise ConfigError(f"voice.asr.early_commit_silence_ms must not be negative, got {self.early_commit_silence_ms}")
+            raise ConfigError(
+                f"voice.asr.early_commit_silence_ms must not be negative, got {self.early_commit_silence_ms}"
+            )
         if self.model_path is not None:
             object.__setattr__(self, "model_path", Path(self.model_path).expanduser())
 
@@ -329,7 +335,10 @@ class Recognizer:
         if limit <= 0:
             return
         loop = asyncio.get_running_loop()
-        for stream, executor in ((self._grammar, self._lead_executor), (self._free, self._side_executor or self._lead_executor)):
+        for stream, executor in (
+            (self._grammar, self._lead_executor),
+            (self._free, self._side_executor or self._lead_executor),
+        ):
             if stream is None or executor is None or stream.audio_s < limit:
                 continue
             future = loop.run_in_executor(executor, self._timed, stream.renew)

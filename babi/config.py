@@ -21,9 +21,9 @@ from typing import Any, Literal
 
 from babi.asr import AsrConfig
 from babi.chat.backend import ChatConfig
+from babi.errors import ConfigError
 from babi.speech.engines import AudioConfig, SpeechConfig
 from babi.vad import VadConfig
-from babi.errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -247,8 +247,10 @@ def _check_chat(chat: ChatConfig, locator: _Locator) -> None:
     if chat.history_turns < 0:
         raise locator.error("chat.history_turns", f"must be >= 0, got {chat.history_turns}")
     if chat.api_key_env and not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", chat.api_key_env):
-        raise locator.error("chat.api_key_env", "must be the NAME of an environment variable (e.g. "
-                            "OPENAI_API_KEY), never the key itself")
+        raise locator.error(
+            "chat.api_key_env",
+            "must be the NAME of an environment variable (e.g. OPENAI_API_KEY), never the key itself",
+        )
 
 
 class _Locator:
@@ -282,7 +284,12 @@ class _Locator:
 
 
 def _build_fields(
-    cls: type, data: Any, prefix: str, locator: _Locator, *, skip: set[str] = frozenset()  # type: ignore[assignment]
+    cls: type,
+    data: Any,
+    prefix: str,
+    locator: _Locator,
+    *,
+    skip: set[str] = frozenset(),  # type: ignore[assignment]
 ) -> dict[str, Any]:
     if not isinstance(data, dict):
         raise locator.error(prefix.rstrip("."), "must be a table")
@@ -362,8 +369,14 @@ def _convert(hint: Any, value: Any, key: str, locator: _Locator) -> Any:
 
 
 def _kind(value: Any) -> str:
-    return {bool: "a boolean", int: "a number", float: "a number", str: "a string",
-            list: "a list", dict: "a table"}.get(type(value), type(value).__name__) + f" ({value!r})"
+    return {
+        bool: "a boolean",
+        int: "a number",
+        float: "a number",
+        str: "a string",
+        list: "a list",
+        dict: "a table",
+    }.get(type(value), type(value).__name__) + f" ({value!r})"
 
 
 def _one_of(key: str, value: str, options: tuple[str, ...]) -> None:

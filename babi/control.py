@@ -116,7 +116,7 @@ class ControlServer:
         except (UnicodeDecodeError, json.JSONDecodeError) as exc:
             return _error(f"not a JSON request: {exc}")
         if not isinstance(request, dict):
-            return _error("a request must be a JSON object like {\"type\": \"say\", \"text\": \"open\"}")
+            return _error('a request must be a JSON object like {"type": "say", "text": "open"}')
         kind = request.get("type")
         handler = self.handlers.get(kind) if isinstance(kind, str) else None
         if handler is None:

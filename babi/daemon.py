@@ -27,10 +27,10 @@ from babi.config import Config, socket_path
 from babi.control import ControlServer, require_str
 from babi.errors import BabiError, ConfigError
 from babi.events import EventBus
+from babi.face import EmotionTagger, FaceStage, design_motion_name
 from babi.intents import DEFAULT_COMMANDS, IntentMatcher, commands_from_config, merge_commands
 from babi.motions import MotionLibrary
 from babi.notify import SystemdNotifier
-from babi.face import EmotionTagger, FaceStage, design_motion_name
 from babi.pipeline import BODY_NOT_CONNECTED, ChatStage, IntentStage, SpeechStage, Utterance
 from babi.plugins import PluginManager
 from babi.speech.engines import create_player, create_speaker, start_speaker
@@ -98,8 +98,12 @@ class Daemon:
         self._closers.append(speaker.stop)
         transport = self._transport_override or self._make_transport()
         self.body = Body(
-            transport, motions, self.bus, player=self._player_override or create_player(config.audio),
-            scheduler_config=scheduler_config(config), backoff=backoff(config),
+            transport,
+            motions,
+            self.bus,
+            player=self._player_override or create_player(config.audio),
+            scheduler_config=scheduler_config(config),
+            backoff=backoff(config),
         )
         await self.body.start()
         self._closers.append(self.body.close)
@@ -108,7 +112,12 @@ class Daemon:
         self._spawn(self.speech.run(), "speech")
         chat = self._chat_stage()
         self.intents = IntentStage(
-            matcher, motions, self.body, self.speech, chat, self.bus,
+            matcher,
+            motions,
+            self.body,
+            self.speech,
+            chat,
+            self.bus,
             language=config.daemon.language,
             maxsize=config.daemon.max_pending,
             tag_emotion=EmotionTagger(extra=config.face.lexicon).tag if self.face else (lambda text: None),
@@ -124,20 +133,32 @@ class Daemon:
         if config.voice.input == "mic":
             from babi.listening import VoiceInput
 
-            self.voice = VoiceInput(config.voice, self.intents, self.bus, commands=self.command_phrases,
-                                    is_speaking=self._is_speaking)
+            self.voice = VoiceInput(
+                config.voice, self.intents, self.bus, commands=self.command_phrases, is_speaking=self._is_speaking
+            )
             self._spawn(self.voice.run(), "voice")
 
         self.control = ControlServer(
             self.socket_path,
-            {"say": self._on_say, "stop": self._on_stop, "status": self._on_status, "motion": self._on_motion,
-             "listen": self._on_listen},
+            {
+                "say": self._on_say,
+                "stop": self._on_stop,
+                "status": self._on_status,
+                "motion": self._on_motion,
+                "listen": self._on_listen,
+            },
             group=config.daemon.socket_group,
         )
         await self.control.start()
         await self.notifier.ready(status=f"listening on {self.socket_path}")
-        log.info("babi %s ready: socket %s, body %s, speech %s, chat %s", __version__, self.socket_path,
-                 transport.name, getattr(speaker, "name", "?"), getattr(self.chat_backend, "name", "?"))
+        log.info(
+            "babi %s ready: socket %s, body %s, speech %s, chat %s",
+            __version__,
+            self.socket_path,
+            transport.name,
+            getattr(speaker, "name", "?"),
+            getattr(self.chat_backend, "name", "?"),
+        )
 
     def _motions_and_commands(self) -> tuple[MotionLibrary, IntentMatcher]:
         """Built-in motions < plugins' < config's files < designed emotions; then the commands,
@@ -225,8 +246,9 @@ class Daemon:
             return
         exc = task.exception()
         if exc is not None:
-            log.critical("stage %s died: %r; shutting down so systemd can restart babi", task.get_name(), exc,
-                         exc_info=exc)
+            log.critical(
+                "stage %s died: %r; shutting down so systemd can restart babi", task.get_name(), exc, exc_info=exc
+            )
             self.request_shutdown()
 
     def _make_transport(self) -> Transport:
@@ -239,17 +261,23 @@ class Daemon:
             from babi.transport.serial import SerialConfig, SerialTransport
 
             if not config.transport.serial.port:
-                raise ConfigError(f"{config.source}: transport.kind is \"serial\" but transport.serial.port is empty "
-                                  "(set it, or pass --port)")
-            return SerialTransport(SerialConfig(port=config.transport.serial.port,
-                                                baudrate=config.transport.serial.baudrate))
+                raise ConfigError(
+                    f'{config.source}: transport.kind is "serial" but transport.serial.port is empty '
+                    "(set it, or pass --port)"
+                )
+            return SerialTransport(
+                SerialConfig(port=config.transport.serial.port, baudrate=config.transport.serial.baudrate)
+            )
         if kind == "ble":
             from babi.events import ChipNotification
             from babi.transport.ble import BleTransport, ble_config
 
             ble = BleTransport(ble_config(config.transport.ble))
-            ble.set_notification_callback(lambda data: self.bus.publish(
-                ChipNotification(t=asyncio.get_running_loop().time(), transport=ble.name, data=bytes(data))))
+            ble.set_notification_callback(
+                lambda data: self.bus.publish(
+                    ChipNotification(t=asyncio.get_running_loop().time(), transport=ble.name, data=bytes(data))
+                )
+            )
             return ble
         from babi.transport.emulator import EmulatorTransport
         from firmware_emulator.emulator import Emulator
@@ -273,8 +301,15 @@ class Daemon:
 
         assert self.intents is not None
         path = Path(require_str(request, "path", max_len=4096))
-        records = await listen_file(path, self.config.voice, self.intents, self.bus, commands=self.command_phrases,
-                                    realtime=bool(request.get("realtime", True)), is_speaking=self._is_speaking)
+        records = await listen_file(
+            path,
+            self.config.voice,
+            self.intents,
+            self.bus,
+            commands=self.command_phrases,
+            realtime=bool(request.get("realtime", True)),
+            is_speaking=self._is_speaking,
+        )
         return {"utterances": records}
 
     def _emotion_motion(self, emotion: str) -> str | None:
@@ -333,4 +368,3 @@ def _sync_closer(func: Callable[[], None]) -> Callable[[], Any]:
         func()
 
     return close
-

@@ -70,7 +70,10 @@ async def check_microphone(config: Config) -> Finding:
     if not devices:
         groups = _user_groups()
         fix = "plug in a microphone (USB or the dock's)" + (
-            "" if "audio" in groups or os.getuid() == 0 else "; add the user to the 'audio' group (sudo usermod -aG audio $USER)")
+            ""
+            if "audio" in groups or os.getuid() == 0
+            else "; add the user to the 'audio' group (sudo usermod -aG audio $USER)"
+        )
         return Finding("microphone", False, "no capture device found", fix, optional=True)
     return Finding("microphone", True, f"{len(devices)} capture device(s): {devices[0]}")
 
@@ -78,49 +81,76 @@ async def check_microphone(config: Config) -> Finding:
 async def check_speech(config: Config) -> Finding:
     engine = config.speech.engine
     if engine == "null":
-        return Finding("speech", True, "text only (speech.engine = \"null\")")
+        return Finding("speech", True, 'text only (speech.engine = "null")')
     espeak_lib = ctypes.util.find_library("espeak-ng") or ctypes.util.find_library("espeak")
     if engine == "pyttsx3" and espeak_lib is None:
-        return Finding("speech", False, "pyttsx3 needs the espeak-ng library; babi will run text only",
-                       "sudo apt install espeak-ng (or set speech.engine = \"null\")")
+        return Finding(
+            "speech",
+            False,
+            "pyttsx3 needs the espeak-ng library; babi will run text only",
+            'sudo apt install espeak-ng (or set speech.engine = "null")',
+        )
     if engine == "wavfile" and shutil.which("espeak-ng") is None:
-        return Finding("speech", False, "speech.engine = \"wavfile\" needs the espeak-ng program",
-                       "sudo apt install espeak-ng")
+        return Finding(
+            "speech", False, 'speech.engine = "wavfile" needs the espeak-ng program', "sudo apt install espeak-ng"
+        )
     player = config.audio.command[0] if config.audio.command else ""
     if config.audio.player == "aplay" and shutil.which(player) is None:
-        return Finding("speech", False, f"{engine} ok, but {player!r} (plays speech and songs) is missing",
-                       "sudo apt install alsa-utils (or set audio.player = \"null\")")
+        return Finding(
+            "speech",
+            False,
+            f"{engine} ok, but {player!r} (plays speech and songs) is missing",
+            'sudo apt install alsa-utils (or set audio.player = "null")',
+        )
     if config.audio.player == "aplay" and not Path("/dev/snd").is_dir():
-        return Finding("speech", False, f"{engine} ok, but there is no sound card (/dev/snd)",
-                       "connect a speaker or USB sound card; set audio.player = \"null\" on a silent host",
-                       optional=True)
+        return Finding(
+            "speech",
+            False,
+            f"{engine} ok, but there is no sound card (/dev/snd)",
+            'connect a speaker or USB sound card; set audio.player = "null" on a silent host',
+            optional=True,
+        )
     return Finding("speech", True, f"{engine} ({espeak_lib or 'espeak-ng'})")
 
 
 async def check_transport(config: Config, port: str | None = None) -> Finding:
     kind = "serial" if port else config.transport.kind
     if kind == "emulator":
-        return Finding("body", True, "the built-in emulator (transport.kind = \"emulator\")")
+        return Finding("body", True, 'the built-in emulator (transport.kind = "emulator")')
     if kind == "serial":
         path = port or config.transport.serial.port
         if not path:
-            return Finding("body", False, "transport.kind is \"serial\" but no port is set",
-                           "set transport.serial.port (e.g. /dev/ttyUSB0) or pass --port")
+            return Finding(
+                "body",
+                False,
+                'transport.kind is "serial" but no port is set',
+                "set transport.serial.port (e.g. /dev/ttyUSB0) or pass --port",
+            )
         p = Path(path)
         if not p.exists():
-            return Finding("body", False, f"serial port {path} does not exist",
-                           "plug in the adapter; `ls /dev/serial/by-id/` lists them; see docs/serial.md for a stable udev name")
+            return Finding(
+                "body",
+                False,
+                f"serial port {path} does not exist",
+                "plug in the adapter; `ls /dev/serial/by-id/` lists them; see docs/serial.md for a stable udev name",
+            )
         if not os.access(p, os.R_OK | os.W_OK):
             st = p.stat()
             try:
                 group = grp.getgrgid(st.st_gid).gr_name
             except KeyError:
                 group = str(st.st_gid)
-            return Finding("body", False, f"no permission to use {path} (group {group}, mode {stat.filemode(st.st_mode)})",
-                           f"sudo usermod -aG {group} $USER, then log in again")
+            return Finding(
+                "body",
+                False,
+                f"no permission to use {path} (group {group}, mode {stat.filemode(st.st_mode)})",
+                f"sudo usermod -aG {group} $USER, then log in again",
+            )
         from babi.transport.serial import SerialConfig, SerialTransport
 
-        transport = SerialTransport(SerialConfig(port=path, baudrate=config.transport.serial.baudrate, open_timeout_s=3))
+        transport = SerialTransport(
+            SerialConfig(port=path, baudrate=config.transport.serial.baudrate, open_timeout_s=3)
+        )
         try:
             await transport.open()
         except BabiError as exc:
@@ -134,7 +164,9 @@ async def check_transport(config: Config, port: str | None = None) -> Finding:
         try:
             ble = ble_config(config.transport.ble)
         except BabiError as exc:
-            return Finding("body", False, str(exc), "set transport.ble.address (from `babi scan`) or transport.ble.name")
+            return Finding(
+                "body", False, str(exc), "set transport.ble.address (from `babi scan`) or transport.ble.name"
+            )
         try:
             async with asyncio.timeout(10):
                 scanner = BleakScanner(**ble.bluez_args())
@@ -153,29 +185,50 @@ async def check_chat(config: Config) -> Finding:
     if chat.backend == "builtin":
         return Finding("chat", True, "built-in offline responder")
     if chat.backend not in ("openai", "ollama"):
-        return Finding("chat", True, f"chat.backend = {chat.backend!r} comes from a plugin; not checked here", optional=True)
+        return Finding(
+            "chat", True, f"chat.backend = {chat.backend!r} comes from a plugin; not checked here", optional=True
+        )
     if not chat.base_url:
-        return Finding("chat", False, f"chat.backend = {chat.backend!r} needs chat.base_url",
-                       "set chat.base_url, e.g. \"http://127.0.0.1:11434\" for a local Ollama")
+        return Finding(
+            "chat",
+            False,
+            f"chat.backend = {chat.backend!r} needs chat.base_url",
+            'set chat.base_url, e.g. "http://127.0.0.1:11434" for a local Ollama',
+        )
     headers = {}
     if chat.backend == "openai" and chat.api_key_env:
         key = os.environ.get(chat.api_key_env)
         if not key:
-            return Finding("chat", False, f"the environment variable {chat.api_key_env} (chat.api_key_env) is not set",
-                           f"export {chat.api_key_env}=... (systemd: EnvironmentFile=/etc/babi/secrets.env)")
+            return Finding(
+                "chat",
+                False,
+                f"the environment variable {chat.api_key_env} (chat.api_key_env) is not set",
+                f"export {chat.api_key_env}=... (systemd: EnvironmentFile=/etc/babi/secrets.env)",
+            )
         headers["Authorization"] = f"Bearer {key}"
     url = chat.base_url.rstrip("/") + ("/api/tags" if chat.backend == "ollama" else "/v1/models")
     try:
         async with httpx.AsyncClient(timeout=chat.timeout_s) as client:
             response = await client.get(url, headers=headers)
     except httpx.HTTPError as exc:
-        return Finding("chat", False, f"cannot reach {url}: {type(exc).__name__}: {exc}; the built-in responder will answer",
-                       "start the server, or fix chat.base_url", optional=True)
+        return Finding(
+            "chat",
+            False,
+            f"cannot reach {url}: {type(exc).__name__}: {exc}; the built-in responder will answer",
+            "start the server, or fix chat.base_url",
+            optional=True,
+        )
     if response.status_code in (401, 403):
-        return Finding("chat", False, f"{url} refused the API key (HTTP {response.status_code})",
-                       f"check the key in ${chat.api_key_env or 'the variable named by chat.api_key_env'}")
+        return Finding(
+            "chat",
+            False,
+            f"{url} refused the API key (HTTP {response.status_code})",
+            f"check the key in ${chat.api_key_env or 'the variable named by chat.api_key_env'}",
+        )
     if response.status_code >= 400:
-        return Finding("chat", False, f"{url} answered HTTP {response.status_code}", "check chat.base_url", optional=True)
+        return Finding(
+            "chat", False, f"{url} answered HTTP {response.status_code}", "check chat.base_url", optional=True
+        )
     return Finding("chat", True, f"{chat.backend} at {chat.base_url} answers")
 
 
@@ -186,15 +239,24 @@ async def check_daemon(config: Config, socket: str | None = None) -> Finding:
     try:
         reply = await request(path, {"type": "status"}, timeout=3)
     except DaemonNotRunningError:
-        return Finding("daemon", False, f"not running on {path}", "babi run (or sudo systemctl start babi)", optional=True)
+        return Finding(
+            "daemon", False, f"not running on {path}", "babi run (or sudo systemctl start babi)", optional=True
+        )
     except BabiError as exc:
         return Finding("daemon", False, str(exc), "", optional=True)
     link = reply.get("body", {}).get("link", {})
-    return Finding("daemon", True, f"running (pid {reply.get('pid')}), body {link.get('transport')} {link.get('state')}")
+    return Finding(
+        "daemon", True, f"running (pid {reply.get('pid')}), body {link.get('transport')} {link.get('state')}"
+    )
 
 
 CHECKS: list[Callable[..., Awaitable[Finding]]] = [
-    check_model, check_microphone, check_speech, check_transport, check_chat, check_daemon,
+    check_model,
+    check_microphone,
+    check_speech,
+    check_transport,
+    check_chat,
+    check_daemon,
 ]
 
 

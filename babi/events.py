@@ -27,6 +27,7 @@ class Event:
 
 # --- motion -------------------------------------------------------------------------
 
+
 @dataclass(frozen=True, slots=True)
 class MotionStarted(Event):
     motion: str
@@ -57,6 +58,7 @@ class MotionAborted(Event):
 
 
 # --- link ---------------------------------------------------------------------------
+
 
 @dataclass(frozen=True, slots=True)
 class LinkStateChanged(Event):
@@ -104,9 +106,7 @@ class EventBus:
                     sub.dropped += 1
                 sub.queue.put_nowait(event)
 
-    def add_listener(
-        self, callback: Callable[[Event], Any], *types: type[Event]
-    ) -> Callable[[], None]:
+    def add_listener(self, callback: Callable[[Event], Any], *types: type[Event]) -> Callable[[], None]:
         """Call `callback(event)` for each event of `types` (all if none); returns an unsubscribe."""
         sub = _Subscription(types=types or (Event,), callback=callback)
         self._subs.append(sub)

@@ -17,9 +17,9 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from babi.config import FaceConfig
 from babi.design.atomic_file import write_atomic
 from babi.design.store import Design, DesignStore
-from babi.config import FaceConfig
 from babi.errors import BabiError, ConfigError
 from babi.events import Event, EventBus
 from babi.intents import normalize_text
@@ -29,10 +29,23 @@ from babi.pipeline import ReplyReady, SpeakingFinished, SpeakingStarted
 log = logging.getLogger(__name__)
 
 LEXICON: dict[str, tuple[str, ...]] = {
-    "pleasure": ("happy", "glad", "great", "fun", "love", "nice to", "welcome", "okay", "of course",
-                 "高兴", "开心", "喜欢", "当然", "好的"),
-    "sadness": ("sorry", "sad", "don't know", "do not know", "miss you", "goodbye",
-                "对不起", "难过", "不知道", "再见"),
+    "pleasure": (
+        "happy",
+        "glad",
+        "great",
+        "fun",
+        "love",
+        "nice to",
+        "welcome",
+        "okay",
+        "of course",
+        "高兴",
+        "开心",
+        "喜欢",
+        "当然",
+        "好的",
+    ),
+    "sadness": ("sorry", "sad", "don't know", "do not know", "miss you", "goodbye", "对不起", "难过", "不知道", "再见"),
     "anger": ("angry", "not allowed", "stop that", "生气", "不许"),
     "surprise": ("wow", "really", "surprise", "amazing", "哇", "真的吗", "没想到"),
 }
@@ -53,7 +66,8 @@ class EmotionTagger:
             merged.setdefault(emotion, []).extend(words)
         self._patterns = [
             (emotion, re.compile("|".join(_word(normalize_text(w)) for w in words if normalize_text(w))))
-            for emotion, words in merged.items() if words
+            for emotion, words in merged.items()
+            if words
         ]
 
     def tag(self, text: str) -> str | None:
@@ -102,11 +116,19 @@ class FaceStage:
                 continue
             self.designs[design.name] = design
             motion = design.motion()
-            motions.add(type(motion)(name=design_motion_name(design.name), tracks=motion.tracks,
-                                     description=motion.description, source=f"design {design.name}"))
+            motions.add(
+                type(motion)(
+                    name=design_motion_name(design.name),
+                    tracks=motion.tracks,
+                    description=motion.description,
+                    source=f"design {design.name}",
+                )
+            )
         if self.config.neutral not in self.designs:
-            raise ConfigError(f"face.neutral = {self.config.neutral!r} is not a stored design "
-                              f"(known: {', '.join(sorted(self.designs)) or 'none'})")
+            raise ConfigError(
+                f"face.neutral = {self.config.neutral!r} is not a stored design "
+                f"(known: {', '.join(sorted(self.designs)) or 'none'})"
+            )
 
     def start(self) -> None:
         self._unsubscribe = self.bus.add_listener(self._queue_event, ReplyReady, SpeakingStarted, SpeakingFinished)
@@ -132,8 +154,9 @@ class FaceStage:
                 self.speaking = False
             else:
                 continue
-            self.bus.publish(FaceChanged(t=asyncio.get_running_loop().time(), emotion=self.emotion,
-                                         speaking=self.speaking))
+            self.bus.publish(
+                FaceChanged(t=asyncio.get_running_loop().time(), emotion=self.emotion, speaking=self.speaking)
+            )
             await asyncio.to_thread(self._render)
 
     def svg(self) -> str:
@@ -149,5 +172,9 @@ class FaceStage:
             log.warning("cannot write the face to %s: %s", self.config.output, exc)
 
     def status(self) -> dict[str, object]:
-        return {"emotion": self.emotion, "speaking": self.speaking, "designs": sorted(self.designs),
-                "output": self.config.output or None}
+        return {
+            "emotion": self.emotion,
+            "speaking": self.speaking,
+            "designs": sorted(self.designs),
+            "output": self.config.output or None,
+        }

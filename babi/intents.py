@@ -89,9 +89,7 @@ class Command:
         for lang, phrases in self.phrases.items():
             for phrase in phrases:
                 if not isinstance(phrase, str) or not normalize_text(phrase):
-                    raise ConfigError(
-                        f"command {self.name!r}: phrase {phrase!r} ({lang}) is empty after normalisation"
-                    )
+                    raise ConfigError(f"command {self.name!r}: phrase {phrase!r} ({lang}) is empty after normalisation")
 
     @property
     def preempts(self) -> bool:
@@ -123,8 +121,16 @@ class Intent:
         return self.command.reply(self.language) if self.command else None
 
 
-def _cmd(name: str, en: Sequence[str], zh: Sequence[str], motion: str | None,
-         reply_en: str = "", reply_zh: str = "", *, stop: bool = False) -> Command:
+def _cmd(
+    name: str,
+    en: Sequence[str],
+    zh: Sequence[str],
+    motion: str | None,
+    reply_en: str = "",
+    reply_zh: str = "",
+    *,
+    stop: bool = False,
+) -> Command:
     replies = {k: v for k, v in (("en", reply_en), ("zh", reply_zh)) if v}
     return Command(name, {"en": tuple(en), "zh": tuple(zh)}, replies, motion, True, stop)
 
@@ -244,13 +250,15 @@ def commands_from_config(table: Mapping[str, Any], *, source: str = "config") ->
                     raise ConfigError(f"{where}.{key} must be true or false, got {entry[key]!r}")
                 flags[key] = entry[key]
         try:
-            commands.append(Command(
-                str(name),
-                {str(k): tuple(v) for k, v in phrases.items()},
-                dict(reply),
-                motion,
-                **flags,
-            ))
+            commands.append(
+                Command(
+                    str(name),
+                    {str(k): tuple(v) for k, v in phrases.items()},
+                    dict(reply),
+                    motion,
+                    **flags,
+                )
+            )
         except ConfigError as exc:
             raise ConfigError(f"{where}: {exc}") from None
     return commands

@@ -117,7 +117,9 @@ class LinkSupervisor:
         else:
             self.connected_event.clear()
         loop = asyncio.get_running_loop()
-        self.bus.publish(LinkStateChanged(t=loop.time(), transport=self.transport.name, state=state.value, detail=detail))
+        self.bus.publish(
+            LinkStateChanged(t=loop.time(), transport=self.transport.name, state=state.value, detail=detail)
+        )
 
     async def _run(self) -> None:
         first = True
@@ -129,7 +131,9 @@ class LinkSupervisor:
                 delay = self.backoff.delay(self.attempts, self.rng)
                 self.attempts += 1
                 if self.attempts == 1 or self.attempts % 10 == 0:
-                    log.warning("cannot reach the body (%s); retrying in %.1f s (attempt %d)", exc, delay, self.attempts)
+                    log.warning(
+                        "cannot reach the body (%s); retrying in %.1f s (attempt %d)", exc, delay, self.attempts
+                    )
                 self._set(LinkState.CONNECTING, str(exc))
                 await asyncio.sleep(delay)
                 continue

@@ -63,8 +63,15 @@ async def hear(heard: Heard, intents: IntentStage, bus: EventBus, *, paced: bool
 class VoiceInput:
     """The microphone as a pipeline input; a missing microphone leaves the daemon text-only."""
 
-    def __init__(self, config: VoiceConfig, intents: IntentStage, bus: EventBus, *,
-                 commands: list[str], is_speaking: Callable[[], bool]) -> None:
+    def __init__(
+        self,
+        config: VoiceConfig,
+        intents: IntentStage,
+        bus: EventBus,
+        *,
+        commands: list[str],
+        is_speaking: Callable[[], bool],
+    ) -> None:
         self.config = config
         self.intents = intents
         self.bus = bus
@@ -76,9 +83,14 @@ class VoiceInput:
     async def run(self) -> None:
         source = MicrophoneSource(self.config.device or None, frame_ms=self.config.vad.frame_ms)
         front = VoiceFrontEnd(
-            source, self.config.vad, self.config.asr, commands=self.commands, on_heard=self._on_heard,
+            source,
+            self.config.vad,
+            self.config.asr,
+            commands=self.commands,
+            on_heard=self._on_heard,
             is_speaking=self.is_speaking if self.config.half_duplex else (lambda: False),
-            stop_words=self.config.stop_words, cleanup=self.config.cleanup,
+            stop_words=self.config.stop_words,
+            cleanup=self.config.cleanup,
         )
         try:
             await front.run()
@@ -95,8 +107,16 @@ class VoiceInput:
         return {"input": "mic", "device": self.config.device or "default", "heard": self.heard, "error": self.error}
 
 
-async def listen_file(path: Path, config: VoiceConfig, intents: IntentStage, bus: EventBus, *,
-                      commands: list[str], realtime: bool, is_speaking: Callable[[], bool]) -> list[dict[str, Any]]:
+async def listen_file(
+    path: Path,
+    config: VoiceConfig,
+    intents: IntentStage,
+    bus: EventBus,
+    *,
+    commands: list[str],
+    realtime: bool,
+    is_speaking: Callable[[], bool],
+) -> list[dict[str, Any]]:
     if not path.is_file():
         raise BabiError(f"no such WAV file on the daemon's host: {path}")
     records: list[dict[str, Any]] = []
@@ -105,8 +125,15 @@ async def listen_file(path: Path, config: VoiceConfig, intents: IntentStage, bus
         records.append(await hear(heard, intents, bus, paced=realtime))
 
     source = WavFileSource(path, frame_ms=config.vad.frame_ms, realtime=realtime)
-    front = VoiceFrontEnd(source, config.vad, config.asr, commands=commands, on_heard=on_heard,
-                          is_speaking=is_speaking if config.half_duplex and realtime else (lambda: False),
-                          stop_words=config.stop_words, cleanup=config.cleanup)
+    front = VoiceFrontEnd(
+        source,
+        config.vad,
+        config.asr,
+        commands=commands,
+        on_heard=on_heard,
+        is_speaking=is_speaking if config.half_duplex and realtime else (lambda: False),
+        stop_words=config.stop_words,
+        cleanup=config.cleanup,
+    )
     await front.run()
     return records

@@ -90,6 +90,7 @@ KNOWN_MODELS: dict[str, ModelSpec] = {
 
 REQUIRED_PARTS = ("am/final.mdl", "conf/model.conf")
 
+
 class Progress:
     """A byte-count progress display; tqdm when stderr is a terminal or asked for."""
 
@@ -256,7 +257,7 @@ def _safe_members(archive: zipfile.ZipFile, prefix: str) -> Iterator[zipfile.Zip
         name = info.filename
         if not name.startswith(prefix) or info.is_dir():
             continue
-        rel = Path(name[len(prefix):].lstrip("/"))
+        rel = Path(name[len(prefix) :].lstrip("/"))
         if rel.is_absolute() or ".." in rel.parts:
             raise ModelError(f"refusing archive member with unsafe path {name!r}")
         yield info
@@ -269,7 +270,7 @@ def _extract(archive_path: Path, prefix: str, dest: Path) -> None:
             if not members:
                 raise ModelError(f"{archive_path.name} has no files under {prefix!r}")
             for info in members:
-                rel = info.filename[len(prefix):].lstrip("/")
+                rel = info.filename[len(prefix) :].lstrip("/")
                 out = dest / rel
                 out.parent.mkdir(parents=True, exist_ok=True)
                 with archive.open(info) as src, out.open("wb") as dst:
@@ -289,9 +290,10 @@ def download_official(
     """Fetch the official zip named in Alpha Cephei's model list, check md5 and size, unpack."""
     list_url = list_url or os.environ.get(ENV_MODEL_LIST) or MODEL_LIST_URL
     root.mkdir(parents=True, exist_ok=True)
-    with httpx.Client(timeout=timeout, follow_redirects=True) as client, tempfile.TemporaryDirectory(
-        dir=root, prefix=".download-"
-    ) as tmp:
+    with (
+        httpx.Client(timeout=timeout, follow_redirects=True) as client,
+        tempfile.TemporaryDirectory(dir=root, prefix=".download-") as tmp,
+    ):
         entry = _official_entry(client, list_url, spec.name)
         archive = Path(tmp) / f"{spec.name}.zip"
         size, md5 = _download(client, entry["url"], archive, progress=progress, desc=spec.name)
@@ -315,7 +317,10 @@ def _maven_fetch_with_mvn(artifact: MavenArtifact, dest_dir: Path, repo: str) ->
     if mvn is None:
         raise ModelError("mvn is not installed (Debian: apt install maven)")
     cmd = [
-        mvn, "-B", "-q", "dependency:copy",
+        mvn,
+        "-B",
+        "-q",
+        "dependency:copy",
         f"-Dartifact={artifact.coordinates}",
         f"-DoutputDirectory={dest_dir}",
     ]

@@ -38,6 +38,7 @@ class BusyError(BabiError):
 
 # --- events -----------------------------------------------------------------------------
 
+
 @dataclass(frozen=True, slots=True)
 class UtteranceHeard(Event):
     text: str
@@ -72,6 +73,7 @@ class SpeakingFinished(Event):
 
 
 # --- data -------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True, slots=True)
 class Reply:
@@ -136,6 +138,7 @@ class MotionPlayer(Protocol):
 
 
 # --- stages -----------------------------------------------------------------------------
+
 
 class SpeechStage:
     """Speaks replies one after another; `interrupt` cuts the current one and the queue."""
@@ -298,8 +301,11 @@ class IntentStage:
         utterance.intent = intent
         utterance.t_intent = loop.time()
         command = intent.command
-        self.bus.publish(IntentMatched(t=utterance.t_intent, text=intent.text, kind=intent.kind,
-                                       command=command.name if command else None))
+        self.bus.publish(
+            IntentMatched(
+                t=utterance.t_intent, text=intent.text, kind=intent.kind, command=command.name if command else None
+            )
+        )
         if command is None:
             await self.chat.submit(utterance)
             return
@@ -311,8 +317,9 @@ class IntentStage:
         if motion is not None:
             self.motions[motion]  # unknown motion: error before anything moves
             if not self.body.body_connected:
-                self.finish(utterance, BODY_NOT_CONNECTED.get(self.language, BODY_NOT_CONNECTED["en"]),
-                            command=command.name)
+                self.finish(
+                    utterance, BODY_NOT_CONNECTED.get(self.language, BODY_NOT_CONNECTED["en"]), command=command.name
+                )
                 return
             try:
                 await self.body.play_motion(motion)
@@ -358,7 +365,8 @@ class IntentStage:
             t_intent=utterance.t_intent,
             t_reply=loop.time(),
         )
-        self.bus.publish(ReplyReady(t=reply.t_reply, text=text, intent=reply.intent, command=command,
-                                    motion=motion, emotion=emotion))
+        self.bus.publish(
+            ReplyReady(t=reply.t_reply, text=text, intent=reply.intent, command=command, motion=motion, emotion=emotion)
+        )
         if not utterance.reply.done():
             utterance.reply.set_result(reply)

@@ -132,9 +132,7 @@ class PluginManager:
         return [{"name": p.name, "origin": p.origin, "loaded": p.loaded, "error": p.error} for p in self.plugins]
 
     @staticmethod
-    def _discover(
-        dirs: Iterable[Path], entry_points: bool
-    ) -> Iterable[tuple[str, str, Callable[[], Any]]]:
+    def _discover(dirs: Iterable[Path], entry_points: bool) -> Iterable[tuple[str, str, Callable[[], Any]]]:
         for directory in dirs:
             if not directory.is_dir():
                 continue

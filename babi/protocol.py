@@ -65,9 +65,7 @@ class Drive(enum.Enum):
             return cls.FORWARD
         if text in ("reverse", "rev", "back", "backward"):
             return cls.REVERSE
-        raise ProtocolError(
-            f"unknown drive {value!r} (use stop/forward/reverse or 0/2/1)", text=str(value)
-        )
+        raise ProtocolError(f"unknown drive {value!r} (use stop/forward/reverse or 0/2/1)", text=str(value))
 
 
 MOTORS: tuple[Motor, ...] = tuple(Motor)

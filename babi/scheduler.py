@@ -145,9 +145,7 @@ class MotionScheduler:
         if policy is Policy.PREEMPT:
             await self._abort_all(reason=f"preempted by {motion.name}")
         elif self._queue.qsize() >= self.config.max_queue:
-            raise MotionBusyError(
-                f"busy: {self._queue.qsize()} motions are already waiting; say stop or try again"
-            )
+            raise MotionBusyError(f"busy: {self._queue.qsize()} motions are already waiting; say stop or try again")
         self._queue.put_nowait(run)
         return run
 
@@ -318,4 +316,3 @@ class MotionScheduler:
 
 def _cancel_reason(exc: asyncio.CancelledError) -> str:
     return str(exc.args[0]) if exc.args else ""
-

@@ -47,10 +47,32 @@ DANCE = Tune(
     bpm=120.0,
     seconds=8.0,
     melody=[
-        (C5, 0.5), (E5, 0.5), (G5, 0.5), (E5, 0.5), (F5, 0.5), (D5, 0.5), (B4, 1.0),
-        (C5, 0.5), (E5, 0.5), (A4, 0.5), (C5, 0.5), (D5, 1.0), (None, 1.0),
-        (E5, 0.5), (G5, 0.5), (F5, 0.5), (E5, 0.5), (D5, 0.5), (F5, 0.5), (A4, 1.0),
-        (B4, 0.5), (D5, 0.5), (G4, 0.5), (B4, 0.5), (C5, 1.5), (None, 0.5),
+        (C5, 0.5),
+        (E5, 0.5),
+        (G5, 0.5),
+        (E5, 0.5),
+        (F5, 0.5),
+        (D5, 0.5),
+        (B4, 1.0),
+        (C5, 0.5),
+        (E5, 0.5),
+        (A4, 0.5),
+        (C5, 0.5),
+        (D5, 1.0),
+        (None, 1.0),
+        (E5, 0.5),
+        (G5, 0.5),
+        (F5, 0.5),
+        (E5, 0.5),
+        (D5, 0.5),
+        (F5, 0.5),
+        (A4, 1.0),
+        (B4, 0.5),
+        (D5, 0.5),
+        (G4, 0.5),
+        (B4, 0.5),
+        (C5, 1.5),
+        (None, 0.5),
     ],
     bass=[(C3, 2.0), (G3, 2.0), (A3, 2.0), (F3, 2.0), (C3, 2.0), (F3, 2.0), (G3, 2.0), (C3, 2.0)],
     drums=True,
@@ -62,8 +84,16 @@ SING = Tune(
     bpm=75.0,
     seconds=6.4,
     melody=[
-        (G4, 1.0), (E4, 0.5), (G4, 0.5), (A4, 1.0), (G4, 1.0),
-        (E4, 0.5), (D4, 0.5), (E4, 0.5), (G4, 0.5), (C4, 2.0),
+        (G4, 1.0),
+        (E4, 0.5),
+        (G4, 0.5),
+        (A4, 1.0),
+        (G4, 1.0),
+        (E4, 0.5),
+        (D4, 0.5),
+        (E4, 0.5),
+        (G4, 0.5),
+        (C4, 2.0),
     ],
     bass=[(C3, 2.0), (F3, 2.0), (G3, 2.0), (C3, 2.0)],
     drums=False,
@@ -80,8 +110,7 @@ def _hz(midi: float | np.ndarray) -> np.ndarray:
 def _envelope(n: int, attack: float, release: float, sustain: float = 0.7, decay: float = 0.08) -> np.ndarray:
     t = np.arange(n) / RATE
     length = n / RATE
-    env = np.where(t < attack, t / max(attack, 1e-9),
-                   sustain + (1 - sustain) * np.exp(-(t - attack) / decay))
+    env = np.where(t < attack, t / max(attack, 1e-9), sustain + (1 - sustain) * np.exp(-(t - attack) / decay))
     tail = np.clip((length - t) / max(release, 1e-9), 0.0, 1.0)
     return env * tail
 
@@ -95,15 +124,22 @@ def _voice(midi: int, n: int, harmonics: Sequence[float], vibrato: float, attack
     return wave_ * _envelope(n, attack, release)
 
 
-def _line(notes: Sequence[Note], beat_s: float, total: int, harmonics: Sequence[float],
-          vibrato: float, attack: float, release: float) -> np.ndarray:
+def _line(
+    notes: Sequence[Note],
+    beat_s: float,
+    total: int,
+    harmonics: Sequence[float],
+    vibrato: float,
+    attack: float,
+    release: float,
+) -> np.ndarray:
     out = np.zeros(total)
     start = 0.0
     for midi, beats in notes:
         i0 = int(round(start * RATE))
         n = min(int(round(beats * beat_s * RATE)), total - i0)
         if midi is not None and n > 0:
-            out[i0:i0 + n] += _voice(midi, n, harmonics, vibrato, attack, release)
+            out[i0 : i0 + n] += _voice(midi, n, harmonics, vibrato, attack, release)
         start += beats * beat_s
     return out
 
@@ -119,10 +155,10 @@ def _drums(beats: int, beat_s: float, total: int) -> np.ndarray:
     tick = sum(np.sin(2 * np.pi * f * tt) for f in (5120.0, 6830.0, 8190.0)) * np.exp(-tt / 0.008) / 3
     for b in range(beats):
         i = int(round(b * beat_s * RATE))
-        out[i:i + kick_n] += kick[: total - i]
+        out[i : i + kick_n] += kick[: total - i]
         j = int(round((b + 0.5) * beat_s * RATE))
         if j < total:
-            out[j:j + tick_n] += 0.5 * tick[: total - j]
+            out[j : j + tick_n] += 0.5 * tick[: total - j]
     return out
 
 
@@ -163,8 +199,7 @@ def write(tune: Tune, directory: Path = AUDIO_DIR) -> Path:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m babi.tunes", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=AUDIO_DIR, help=f"directory (default {AUDIO_DIR})")
-    parser.add_argument("names", nargs="*", metavar="NAME",
-                        help=f"tunes to write (default all: {', '.join(TUNES)})")
+    parser.add_argument("names", nargs="*", metavar="NAME", help=f"tunes to write (default all: {', '.join(TUNES)})")
     args = parser.parse_args(argv)
     unknown = [n for n in args.names if n not in TUNES]
     if unknown:

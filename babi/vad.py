@@ -65,7 +65,9 @@ class VadConfig:
             if getattr(self, name) < 0:
                 raise ConfigError(f"voice.vad.{name} must not be negative, got {getattr(self, name)}")
         if self.end_silence_ms < self.frame_ms:
-            raise ConfigError(f"voice.vad.end_silence_ms ({self.end_silence_ms}) must be at least one frame ({self.frame_ms} ms)")
+            raise ConfigError(
+                f"voice.vad.end_silence_ms ({self.end_silence_ms}) must be at least one frame ({self.frame_ms} ms)"
+            )
         if self.max_utterance_ms <= self.speech_start_ms:
             raise ConfigError("voice.vad.max_utterance_ms must be longer than vad.speech_start_ms")
 

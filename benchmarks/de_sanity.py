@@ -144,9 +144,7 @@ class Comparison:
         """A 90% bootstrap interval of the ratio of medians: how much 25 seeds can tell."""
         rng = np.random.default_rng(seed)
         a, b = np.array(self._ok(self.ours)), np.array(self._ok(self.scipy))
-        ratios = [
-            np.median(rng.choice(a, len(a))) / np.median(rng.choice(b, len(b))) for _ in range(rounds)
-        ]
+        ratios = [np.median(rng.choice(a, len(a))) / np.median(rng.choice(b, len(b))) for _ in range(rounds)]
         lo, hi = np.percentile(ratios, [5, 95])
         return float(lo), float(hi)
 
@@ -225,7 +223,9 @@ def compare(seeds: int, *, first_seed: int = 0, show: Callable[[str], None] = la
                 run_scipy(c, seed, RASTRIGIN_BUDGET // 10)
             getattr(rastrigin_cmp, name).append(float(c.best_at_budget))
             done += 1
-            show(f"[{done}/{total}] rastrigin seed {seed:4d} {name:5s}: best {c.best_at_budget:.3f} after {min(c.count, RASTRIGIN_BUDGET)} evaluations")
+            show(
+                f"[{done}/{total}] rastrigin seed {seed:4d} {name:5s}: best {c.best_at_budget:.3f} after {min(c.count, RASTRIGIN_BUDGET)} evaluations"
+            )
     return {"sphere": sphere_cmp, "rastrigin": rastrigin_cmp}
 
 
@@ -247,8 +247,13 @@ def plot(results: dict[str, Comparison], path: Path) -> None:
         for name in ("ours", "scipy"):
             values = np.sort(np.array(c._ok(getattr(c, name))))
             # a run that never reached the target counts as +inf: the curve ends below 1
-            ax.step(values, np.arange(1, len(values) + 1) / len(getattr(c, name)), where="post",
-                    color=colours[name], label=f"{name} ({len(values)}/{len(getattr(c, name))} runs)")
+            ax.step(
+                values,
+                np.arange(1, len(values) + 1) / len(getattr(c, name)),
+                where="post",
+                color=colours[name],
+                label=f"{name} ({len(values)}/{len(getattr(c, name))} runs)",
+            )
         ax.set_xlabel(xlabel)
         ax.set_ylabel("fraction of runs")
         ax.set_title(f"Mann-Whitney p = {t['mannwhitney_p']:.2f}, KS p = {t['ks_p']:.2f}", fontsize=10)
@@ -291,9 +296,16 @@ def _print_tests(name: str, c: Comparison) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seeds", type=int, default=25)
-    parser.add_argument("--compare-seeds", type=int, default=0, metavar="N",
-                        help=f"also compare the distributions over N more seeds of each (seeds {COMPARE_FIRST_SEED}..)")
-    parser.add_argument("--png", type=Path, default=DEFAULT_PNG, help="where --compare-seeds draws (default: %(default)s)")
+    parser.add_argument(
+        "--compare-seeds",
+        type=int,
+        default=0,
+        metavar="N",
+        help=f"also compare the distributions over N more seeds of each (seeds {COMPARE_FIRST_SEED}..)",
+    )
+    parser.add_argument(
+        "--png", type=Path, default=DEFAULT_PNG, help="where --compare-seeds draws (default: %(default)s)"
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object (progress goes to stderr)")
     args = parser.parse_args(argv)
     if args.seeds < 1 or args.compare_seeds < 0:

@@ -25,9 +25,18 @@ sys.path.insert(0, str(ROOT))
 from babi.protocol import MotorCode  # noqa: E402
 from firmware_emulator.emulator import Emulator  # noqa: E402
 
-OPEN = [("00002+", 300), ("00000+", 1000), ("00002+", 300), ("00000+", 1000),
-        ("00002+", 300), ("00000+", 1000), ("00010+", 1000), ("00000+", 300),
-        ("01100+", 2000), ("00000+", 300)]
+OPEN = [
+    ("00002+", 300),
+    ("00000+", 1000),
+    ("00002+", 300),
+    ("00000+", 1000),
+    ("00002+", 300),
+    ("00000+", 1000),
+    ("00010+", 1000),
+    ("00000+", 300),
+    ("01100+", 2000),
+    ("00000+", 300),
+]
 """Open, then drive 0.4 m towards the face (into the box, when there is one)."""
 
 
@@ -76,8 +85,9 @@ def stream(seconds: float) -> list[tuple[float, bytes]]:
     return [(tt, data) for tt, data in out if tt < seconds]
 
 
-def run(label: str, seconds: float, feed: list[tuple[float, bytes]], *, step_hz: float, box: bool,
-        garbage: bool) -> tuple[float, Emulator]:
+def run(
+    label: str, seconds: float, feed: list[tuple[float, bytes]], *, step_hz: float, box: bool, garbage: bool
+) -> tuple[float, Emulator]:
     emu = Emulator(step_hz=step_hz)
     if box:
         emu.body.add_box(x_m=0.25, y_m=0.0)
@@ -126,7 +136,9 @@ def main() -> int:
     target = 50.0
     wall, _ = run("check", args.seconds, feed, step_hz=500.0, box=False, garbage=False)
     factor = args.seconds / wall
-    print(f"default config again: {factor:.0f}x real time (target >= {target:.0f}x): {'OK' if factor >= target else 'BELOW TARGET'}")
+    print(
+        f"default config again: {factor:.0f}x real time (target >= {target:.0f}x): {'OK' if factor >= target else 'BELOW TARGET'}"
+    )
     if args.render is not None and first is not None:
         from firmware_emulator.render import render
 

@@ -60,7 +60,17 @@ MAX_GENERATIONS = 150
 CLEAR_MARGIN = 0.25
 ADD_MARGIN = 0.0
 STALL_GENERATIONS = 10
-TUNABLE = ("TARGET_SD", "MOTION_WEIGHT", "NOISE_LOW", "NOISE_HIGH", "SATISFIED", "MAX_GENERATIONS", "CLEAR_MARGIN", "ADD_MARGIN", "STALL_GENERATIONS")
+TUNABLE = (
+    "TARGET_SD",
+    "MOTION_WEIGHT",
+    "NOISE_LOW",
+    "NOISE_HIGH",
+    "SATISFIED",
+    "MAX_GENERATIONS",
+    "CLEAR_MARGIN",
+    "ADD_MARGIN",
+    "STALL_GENERATIONS",
+)
 
 REPO = Path(__file__).resolve().parent.parent
 PNG = REPO / "docs" / "img" / "iec_study.png"
@@ -124,7 +134,9 @@ def make_users(count: int, seed: int) -> list[SimUser]:
     users = []
     for u in range(count):
         targets = {e: np.clip(shipped[e] + root.normal(0, TARGET_SD, DIMENSIONS), 0, 10) for e in EMOTIONS}
-        users.append(SimUser(u, targets, float(root.uniform(NOISE_LOW, NOISE_HIGH)), np.random.default_rng(root.integers(2**63))))
+        users.append(
+            SimUser(u, targets, float(root.uniform(NOISE_LOW, NOISE_HIGH)), np.random.default_rng(root.integers(2**63)))
+        )
     return users
 
 
@@ -214,7 +226,9 @@ def run_fusion(user: SimUser, emotion: str, session_seed: int) -> Run:
         if stall.stuck(top[0] if top is not None else np.inf):
             session.reset()
             actions += 1
-    return Run(user.user, emotion, "fusion", actions, generation, best <= SATISFIED, best, len(session.cases), closest.genes)
+    return Run(
+        user.user, emotion, "fusion", actions, generation, best <= SATISFIED, best, len(session.cases), closest.genes
+    )
 
 
 def study(users: int, seed: int, *, show: Callable[[str], None]) -> list[Run]:
@@ -245,7 +259,9 @@ def study(users: int, seed: int, *, show: Callable[[str], None]) -> list[Run]:
 def summarize(runs: list[Run]) -> dict[str, object]:
     def per_user(method: str, field: str) -> np.ndarray:
         users = sorted({r.user for r in runs})
-        return np.array([np.mean([getattr(r, field) for r in runs if r.user == u and r.method == method]) for u in users])
+        return np.array(
+            [np.mean([getattr(r, field) for r in runs if r.user == u and r.method == method]) for u in users]
+        )
 
     sa, fu = per_user("selecting_all", "actions"), per_user("fusion", "actions")
     sa_g, fu_g = per_user("selecting_all", "generations"), per_user("fusion", "generations")
@@ -400,7 +416,10 @@ def draw_motion(genes: tuple[int, ...], path: Path, *, frames: int = 6) -> None:
             ax.imshow(mpimg.imread(png))
             ax.set_axis_off()
             ax.set_title(f"t = {t_ms / 1000:.2f} s", fontsize=8)
-    fig.suptitle(f"motion of the found anger design, p7..p10 = {{{','.join(map(str, genes[6:]))}}} (wireframe, 32 lines, 122 vertices)", fontsize=9)
+    fig.suptitle(
+        f"motion of the found anger design, p7..p10 = {{{','.join(map(str, genes[6:]))}}} (wireframe, 32 lines, 122 vertices)",
+        fontsize=9,
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
@@ -414,7 +433,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--png", type=Path, default=PNG)
     parser.add_argument("--json", action="store_true", help="print one JSON object (progress goes to stderr)")
     parser.add_argument(
-        "--set", action="append", default=[], metavar="NAME=VALUE",
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
         help="change a user-model constant for a sensitivity run, e.g. --set STALL_GENERATIONS=1000",
     )
     args = parser.parse_args(argv)

@@ -27,13 +27,27 @@ from tqdm import tqdm
 from babi.chat import FallbackChat, OpenAIChat
 from babi.intents import DEFAULT_COMMANDS, IntentMatcher
 
-THESIS_EN = ["Open.", "Can I chat with you?", "Are you happy?", "Sing please!", "Dance please!",
-             "Please tell me how to cook the braised pork?", "What is Newton's first law?",
-             "Tell me a joke."]
-THESIS_ZH = ["打开。", "我能和你聊天吗!", "你高兴吗?", "唱个歌吧!", "跳个舞吧!", "红烧肉怎么做?",
-             "牛顿第一定律是什么?", "说个笑话。"]
-WORDS = ("the robot please could you now and then a little box happy tell me about why "
-         "where is my friend today we are going to play in the garden with music").split()
+THESIS_EN = [
+    "Open.",
+    "Can I chat with you?",
+    "Are you happy?",
+    "Sing please!",
+    "Dance please!",
+    "Please tell me how to cook the braised pork?",
+    "What is Newton's first law?",
+    "Tell me a joke.",
+]
+THESIS_ZH = [
+    "打开。",
+    "我能和你聊天吗!",
+    "你高兴吗?",
+    "唱个歌吧!",
+    "跳个舞吧!",
+    "红烧肉怎么做?",
+    "牛顿第一定律是什么?",
+    "说个笑话。",
+]
+WORDS = ["the", "robot", "please", "could", "you", "now", "and", "then", "a", "little", "box", "happy", "tell", "me", "about", "why", "where", "is", "my", "friend", "today", "we", "are", "going", "to", "play", "in", "the", "garden", "with", "music"]
 PHRASES = ["open", "dance", "turn around", "don't open", "stop", "come here", "sing a song"]
 
 
@@ -69,9 +83,11 @@ def bench_intents(n: int) -> None:
     for label, values in (("first call", times), ("best of 3 ", best)):
         values.sort()
         q = statistics.quantiles(values, n=100)
-        print(f"intent match, {label}, {len(values)} utterances ({commands} commands): "
-              f"median {q[49]:.1f} us, p90 {q[89]:.1f} us, p99 {q[98]:.1f} us, max {values[-1]:.1f} us "
-              f"(p99 = {q[98] / 20000:.2%} of the 20 ms budget)")
+        print(
+            f"intent match, {label}, {len(values)} utterances ({commands} commands): "
+            f"median {q[49]:.1f} us, p90 {q[89]:.1f} us, p99 {q[98]:.1f} us, max {values[-1]:.1f} us "
+            f"(p99 = {q[98] / 20000:.2%} of the 20 ms budget)"
+        )
 
 
 async def serve(mode: str) -> tuple[web.AppRunner, str]:
@@ -118,9 +134,11 @@ async def bench_fallback(requests: int, timeout: float) -> None:
                 await runner.cleanup()
         worst = max(times)
         verdict = "OK" if worst <= timeout + 0.5 else "OVER"
-        print(f"chat {mode:8}: median {statistics.median(times) * 1000:7.1f} ms, "
-              f"max {worst * 1000:7.1f} ms (limit {(timeout + 0.5) * 1000:.0f} ms: {verdict}); "
-              f"answers {sorted(answers)}")
+        print(
+            f"chat {mode:8}: median {statistics.median(times) * 1000:7.1f} ms, "
+            f"max {worst * 1000:7.1f} ms (limit {(timeout + 0.5) * 1000:.0f} ms: {verdict}); "
+            f"answers {sorted(answers)}"
+        )
 
 
 def main() -> None:

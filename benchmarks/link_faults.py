@@ -43,8 +43,12 @@ class CountingSerial(SerialTransport):
 
 
 def start_emulator(log: Path, link: Path) -> tuple[subprocess.Popen[str], float]:
-    proc = subprocess.Popen([sys.executable, "-m", "firmware_emulator", "--pty", "--log", str(log), "--link", str(link)],
-                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "firmware_emulator", "--pty", "--log", str(log), "--link", str(link)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
     assert proc.stdout is not None
     proc.stdout.readline()
     return proc, time.monotonic()
@@ -91,7 +95,12 @@ async def run(cycles: int, tmp: Path) -> dict:
             finished = (await after.wait()).outcome is Outcome.FINISHED
             if aborted and finished and frames[0]["code"] == "00000+":
                 survived += 1
-            print(f"\rcycle {cycle}/{cycles}: reconnect {reconnect_s[-1] * 1000:.0f} ms", end="", file=sys.stderr, flush=True)
+            print(
+                f"\rcycle {cycle}/{cycles}: reconnect {reconnect_s[-1] * 1000:.0f} ms",
+                end="",
+                file=sys.stderr,
+                flush=True,
+            )
         print(file=sys.stderr)
     finally:
         await body.close()
@@ -102,8 +111,11 @@ async def run(cycles: int, tmp: Path) -> dict:
         "survived": survived,
         "first_code_after_reconnect_always_stop": all(c == "00000+" for c in first_codes),
         "codes_sent_while_down": CountingSerial.attempts_while_down,
-        "reconnect_ms": {"p50": round(float(np.percentile(r, 50)), 1), "p95": round(float(np.percentile(r, 95)), 1),
-                         "max": round(float(r.max()), 1)},
+        "reconnect_ms": {
+            "p50": round(float(np.percentile(r, 50)), 1),
+            "p95": round(float(np.percentile(r, 95)), 1),
+            "max": round(float(r.max()), 1),
+        },
         "backoff": {"initial_s": Backoff().initial_s, "max_s": Backoff().max_s, "jitter": Backoff().jitter},
     }
 
@@ -118,11 +130,15 @@ def main() -> int:
     if args.json:
         print(json.dumps(result))
     else:
-        print(f"survived {result['survived']}/{result['cycles']}; first code after every reconnect 00000+: "
-              f"{result['first_code_after_reconnect_always_stop']}; codes sent while down: {result['codes_sent_while_down']}")
+        print(
+            f"survived {result['survived']}/{result['cycles']}; first code after every reconnect 00000+: "
+            f"{result['first_code_after_reconnect_always_stop']}; codes sent while down: {result['codes_sent_while_down']}"
+        )
         r = result["reconnect_ms"]
-        print(f"reconnect after the link returns: p50 {r['p50']} ms, p95 {r['p95']} ms, max {r['max']} ms "
-              f"(backoff {result['backoff']})")
+        print(
+            f"reconnect after the link returns: p50 {r['p50']} ms, p95 {r['p95']} ms, max {r['max']} ms "
+            f"(backoff {result['backoff']})"
+        )
     return 0 if result["survived"] == result["cycles"] else 1
 
 

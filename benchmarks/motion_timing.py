@@ -71,7 +71,8 @@ def main() -> int:
         log = Path(tmp) / "frames.jsonl"
         emulator = subprocess.Popen(
             [sys.executable, "-m", "firmware_emulator", "--pty", "--log", str(log)],
-            stdout=subprocess.PIPE, text=True,
+            stdout=subprocess.PIPE,
+            text=True,
         )
         assert emulator.stdout is not None
         pty = emulator.stdout.readline().strip().removeprefix("pty: ")
@@ -120,7 +121,9 @@ def main() -> int:
     else:
         for name in [*args.motions, "all"]:
             r = result[name]
-            print(f"{name:6} n={r['n']:4}  p50 {r['p50_ms']:.3f} ms  p99 {r['p99_ms']:.3f} ms  max {r['max_ms']:.3f} ms")
+            print(
+                f"{name:6} n={r['n']:4}  p50 {r['p50_ms']:.3f} ms  p99 {r['p99_ms']:.3f} ms  max {r['max_ms']:.3f} ms"
+            )
         print("target: p99 <= 3 ms")
     return 0
 

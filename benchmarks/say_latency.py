@@ -25,8 +25,14 @@ from pathlib import Path
 import numpy as np
 
 COMMANDS = ["open", "dance please", "come on", "turn around", "close", "sing please"]
-CHATS = ["Can I chat with you?", "Are you happy?", "Tell me a joke", "What time is it?",
-         "What is Newton's first law?", "What is your name?"]
+CHATS = [
+    "Can I chat with you?",
+    "Are you happy?",
+    "Tell me a joke",
+    "What time is it?",
+    "What is Newton's first law?",
+    "What is your name?",
+]
 
 
 async def say(reader: asyncio.StreamReader, writer: asyncio.StreamWriter, text: str) -> tuple[dict, float, float]:
@@ -87,8 +93,12 @@ def rss_kb(pid: int) -> int:
 
 def stats(values: list[float]) -> dict[str, float]:
     a = np.array(values)
-    return {"n": int(a.size), "p50_ms": round(float(np.percentile(a, 50)), 3),
-            "p99_ms": round(float(np.percentile(a, 99)), 3), "max_ms": round(float(a.max()), 3)}
+    return {
+        "n": int(a.size),
+        "p50_ms": round(float(np.percentile(a, 50)), 3),
+        "p99_ms": round(float(np.percentile(a, 99)), 3),
+        "max_ms": round(float(a.max()), 3),
+    }
 
 
 def main() -> int:
@@ -102,15 +112,19 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         tmpdir = Path(tmp)
         log = tmpdir / "frames.jsonl"
-        emulator = subprocess.Popen([sys.executable, "-m", "firmware_emulator", "--pty", "--log", str(log)],
-                                    stdout=subprocess.PIPE, text=True)
+        emulator = subprocess.Popen(
+            [sys.executable, "-m", "firmware_emulator", "--pty", "--log", str(log)], stdout=subprocess.PIPE, text=True
+        )
         assert emulator.stdout is not None
         pty = emulator.stdout.readline().strip().removeprefix("pty: ")
         config = tmpdir / "config.toml"
         config.write_text('[speech]\nengine = "null"\n[audio]\nplayer = "null"\n[daemon]\nlog_level = "warning"\n')
         sock = tmpdir / "babi.sock"
-        daemon = subprocess.Popen([sys.executable, "-m", "babi", "run", "--config", str(config), "--socket", str(sock),
-                                   "--port", pty], stderr=subprocess.DEVNULL, env=os.environ.copy())
+        daemon = subprocess.Popen(
+            [sys.executable, "-m", "babi", "run", "--config", str(config), "--socket", str(sock), "--port", pty],
+            stderr=subprocess.DEVNULL,
+            env=os.environ.copy(),
+        )
         try:
             deadline = time.monotonic() + 30
             while not sock.exists() and time.monotonic() < deadline:
@@ -152,7 +166,12 @@ def main() -> int:
         "target_first_code_p99_ms": 20.0,
         "burst": burst_counts,
         "burst_again": burst_again,
-        "rss_kb": {"start": rss_start, "after_sequential": rss_mid, "after_burst": rss_burst, "after_second_burst": rss_end},
+        "rss_kb": {
+            "start": rss_start,
+            "after_sequential": rss_mid,
+            "after_burst": rss_burst,
+            "after_second_burst": rss_end,
+        },
     }
 
     if args.png:
@@ -179,7 +198,9 @@ def main() -> int:
     else:
         for key in ("reply_command", "reply_chat", "first_code_command"):
             r = result[key]
-            print(f"{key:20} n={r['n']:4}  p50 {r['p50_ms']:7.3f} ms  p99 {r['p99_ms']:7.3f} ms  max {r['max_ms']:7.3f} ms")
+            print(
+                f"{key:20} n={r['n']:4}  p50 {r['p50_ms']:7.3f} ms  p99 {r['p99_ms']:7.3f} ms  max {r['max_ms']:7.3f} ms"
+            )
         print(f"burst of {args.burst}: {burst_counts}; again: {burst_again}")
         print(f"daemon RSS (kB): {result['rss_kb']}")
         print("target: p99 request -> first code <= 20 ms")

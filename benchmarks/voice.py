@@ -34,13 +34,13 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from babi.asr import AsrConfig, Recognizer  # noqa: E402
-from babi.audio import PcmBufferSource  # noqa: E402
-from babi.audio.cleanup import CleanupConfig  # noqa: E402
-from babi.audio.source import AudioFrame, float_to_pcm16  # noqa: E402
-from babi.audio.synthetic import Clip, make_clip, silence  # noqa: E402
-from babi.vad import VadConfig  # noqa: E402
-from babi.voice import DEFAULT_COMMANDS, Heard, VoiceFrontEnd  # noqa: E402
+from babi.asr import AsrConfig, Recognizer
+from babi.audio import PcmBufferSource
+from babi.audio.cleanup import CleanupConfig
+from babi.audio.source import AudioFrame, float_to_pcm16
+from babi.audio.synthetic import Clip, make_clip, silence
+from babi.vad import VadConfig
+from babi.voice import DEFAULT_COMMANDS, Heard, VoiceFrontEnd
 
 COMMANDS = ["open", "close", "come on", "dance", "sing"]
 CHAT = [
@@ -360,8 +360,12 @@ def plot(results: list[Result], path: Path) -> None:
 async def run(args: argparse.Namespace, on_heard: HeardHook | None = None) -> dict[str, Any]:
     rss_before = rss_mb()
     phrases = list(DEFAULT_COMMANDS)
-    asr = AsrConfig(early_commit_ms=args.early_commit_ms, early_commit_silence_ms=args.early_commit_silence_ms,
-                    command_end_silence_ms=args.command_end_silence_ms, renew_after_s=args.renew_after_s)
+    asr = AsrConfig(
+        early_commit_ms=args.early_commit_ms,
+        early_commit_silence_ms=args.early_commit_silence_ms,
+        command_end_silence_ms=args.command_end_silence_ms,
+        renew_after_s=args.renew_after_s,
+    )
     cleanup = CleanupConfig(args.noise_suppression, args.auto_gain_dbfs)
     vad = VadConfig(end_silence_ms=args.end_silence_ms)
     recognizer = Recognizer(asr, phrases)
@@ -393,15 +397,23 @@ async def run(args: argparse.Namespace, on_heard: HeardHook | None = None) -> di
                 figures[key] = figures.get(key, 0.0) + value
         summary = summarize(results, figures)
         summary["idle"] = await idle_cpu(recognizer, args.idle_seconds, cleanup, vad)
-        summary["settings"] = {"noise_suppression": cleanup.noise_suppression, "auto_gain_dbfs": cleanup.auto_gain_dbfs,
-                               "end_silence_ms": vad.end_silence_ms, "early_commit_ms": asr.early_commit_ms,
-                               "early_commit_silence_ms": asr.early_commit_silence_ms,
-                               "command_end_silence_ms": asr.command_end_silence_ms,
-                               "renew_after_s": asr.renew_after_s}
+        summary["settings"] = {
+            "noise_suppression": cleanup.noise_suppression,
+            "auto_gain_dbfs": cleanup.auto_gain_dbfs,
+            "end_silence_ms": vad.end_silence_ms,
+            "early_commit_ms": asr.early_commit_ms,
+            "early_commit_silence_ms": asr.early_commit_silence_ms,
+            "command_end_silence_ms": asr.command_end_silence_ms,
+            "renew_after_s": asr.renew_after_s,
+        }
         summary["recognizer_renewals"] = recognizer.renewals
-        summary["rss_mb"] = {"before_model": round(rss_before, 1), "model_loaded": round(rss_loaded, 1),
-                             "corpus_built": round(rss_corpus, 1), "end": round(rss_mb(), 1),
-                             "after_each_stream": rss_groups}
+        summary["rss_mb"] = {
+            "before_model": round(rss_before, 1),
+            "model_loaded": round(rss_loaded, 1),
+            "corpus_built": round(rss_corpus, 1),
+            "end": round(rss_mb(), 1),
+            "after_each_stream": rss_groups,
+        }
     summary["cores"] = os.cpu_count()
     if not args.fast:
         plot(results, Path(args.png))
@@ -412,27 +424,39 @@ async def run(args: argparse.Namespace, on_heard: HeardHook | None = None) -> di
 
 
 def print_table(s: dict[str, Any]) -> None:
-    print(f"utterances: {s['utterances']} ({s['commands']} commands, {s['chat']} chat), "
-          f"{s['audio_s']} s of audio in {s['wall_s']} s")
+    print(
+        f"utterances: {s['utterances']} ({s['commands']} commands, {s['chat']} chat), "
+        f"{s['audio_s']} s of audio in {s['wall_s']} s"
+    )
     print(f"command accuracy: {s['command_accuracy']:.1%} (early commit on {s['command_early_commit_share']:.1%})")
-    print(f"false commands on chat: {s['chat_false_commands']} / {s['chat']} ({s['chat_false_command_rate']:.1%}); "
-          f"chat heard as nothing: {s['chat_missed']}")
+    print(
+        f"false commands on chat: {s['chat_false_commands']} / {s['chat']} ({s['chat_false_command_rate']:.1%}); "
+        f"chat heard as nothing: {s['chat_missed']}"
+    )
     for label, row in s["by_snr"].items():
-        print(f"  {label:>6}: command accuracy {row['command_accuracy']:.1%}, "
-              f"chat false commands {row['chat_false_command_rate']:.1%}")
+        print(
+            f"  {label:>6}: command accuracy {row['command_accuracy']:.1%}, "
+            f"chat false commands {row['chat_false_command_rate']:.1%}"
+        )
     print("end of speech -> final text:")
     for label, p in s["end_of_speech_to_final_text"].items():
         print(f"  {label:<22} n={p['n']:<4} p50 {p['p50_ms']} ms  p95 {p['p95_ms']} ms  max {p['max_ms']} ms")
-    print(f"real-time factor: vosk {s['rtf_asr']} (CPU s per recognized audio s), whole process {s['rtf_process']}; "
-          f"recognizer saw {s['recognized_share_of_audio']:.1%} of the audio")
+    print(
+        f"real-time factor: vosk {s['rtf_asr']} (CPU s per recognized audio s), whole process {s['rtf_process']}; "
+        f"recognizer saw {s['recognized_share_of_audio']:.1%} of the audio"
+    )
     idle = s["idle"]
-    print(f"idle: silence {idle['silence_cpu_per_audio_s'] * 1000:.2f} ms CPU per audio s "
-          f"({idle['silence_recognized_s']:.2f} s recognized), noise -50 dBFS "
-          f"{idle['noise_-50dBFS_cpu_per_audio_s'] * 1000:.2f} ms per audio s "
-          f"({idle['noise_-50dBFS_recognized_s']:.2f} s recognized, {idle['noise_-50dBFS_utterances']} utterances)")
+    print(
+        f"idle: silence {idle['silence_cpu_per_audio_s'] * 1000:.2f} ms CPU per audio s "
+        f"({idle['silence_recognized_s']:.2f} s recognized), noise -50 dBFS "
+        f"{idle['noise_-50dBFS_cpu_per_audio_s'] * 1000:.2f} ms per audio s "
+        f"({idle['noise_-50dBFS_recognized_s']:.2f} s recognized, {idle['noise_-50dBFS_utterances']} utterances)"
+    )
     r = s["rss_mb"]
-    print(f"RSS: {r['before_model']} MB before the model, {r['model_loaded']} MB loaded, {r['corpus_built']} MB with "
-          f"the benchmark's clips, {r['end']} MB at the end (after each stream: {r['after_each_stream']})")
+    print(
+        f"RSS: {r['before_model']} MB before the model, {r['model_loaded']} MB loaded, {r['corpus_built']} MB with "
+        f"the benchmark's clips, {r['end']} MB at the end (after each stream: {r['after_each_stream']})"
+    )
     if "png" in s:
         print(f"latency plot: {s['png']}")
 
@@ -450,14 +474,20 @@ async def run_with_daemon(args: argparse.Namespace) -> dict[str, Any]:
 
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "frames.jsonl"
-        emulator = subprocess.Popen([sys.executable, "-m", "firmware_emulator", "--pty", "--log", str(log)],
-                                    stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+        emulator = subprocess.Popen(
+            [sys.executable, "-m", "firmware_emulator", "--pty", "--log", str(log)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
+        )
         assert emulator.stdout is not None
         pty = emulator.stdout.readline().strip().removeprefix("pty: ")
         config = parse_config(
             f'[transport]\nkind = "serial"\n[transport.serial]\nport = "{pty}"\n'
             '[speech]\nengine = "null"\nrealtime = false\n[audio]\nplayer = "null"\n'
-            '[daemon]\nlog_level = "warning"\n[voice]\nhalf_duplex = false\n', base_dir=Path(tmp))
+            '[daemon]\nlog_level = "warning"\n[voice]\nhalf_duplex = false\n',
+            base_dir=Path(tmp),
+        )
         daemon = Daemon(config, socket=Path(tmp) / "babi.sock")
         await daemon.start()
         try:
@@ -492,18 +522,35 @@ def main(argv: list[str] | None = None, on_heard: HeardHook | None = None) -> in
     parser.add_argument("--png", default="docs/img/voice_latency.png")
     parser.add_argument("--records", help="write per-utterance records (JSON lines) here")
     parser.add_argument("--no-progress", action="store_true")
-    parser.add_argument("--no-daemon", action="store_true",
-                        help="the front end alone (no intent / first-code columns, no emulator)")
+    parser.add_argument(
+        "--no-daemon", action="store_true", help="the front end alone (no intent / first-code columns, no emulator)"
+    )
     parser.add_argument("--snr", nargs="+", metavar="DB", help='SNRs to run ("clean" or dB; default: clean 20 10)')
-    parser.add_argument("--noise-seeds", type=int, default=1,
-                        help="run each noisy SNR this many times, each with other noise (tighter accuracy figures)")
-    parser.add_argument("--noise-suppression", type=int, default=CleanupConfig().noise_suppression,
-                        help="WebRTC noise suppression 0 (off) .. 4 before VAD and ASR")
-    parser.add_argument("--auto-gain-dbfs", type=int, default=CleanupConfig().auto_gain_dbfs,
-                        help="WebRTC automatic gain target, dB below full scale (0: off)")
+    parser.add_argument(
+        "--noise-seeds",
+        type=int,
+        default=1,
+        help="run each noisy SNR this many times, each with other noise (tighter accuracy figures)",
+    )
+    parser.add_argument(
+        "--noise-suppression",
+        type=int,
+        default=CleanupConfig().noise_suppression,
+        help="WebRTC noise suppression 0 (off) .. 4 before VAD and ASR",
+    )
+    parser.add_argument(
+        "--auto-gain-dbfs",
+        type=int,
+        default=CleanupConfig().auto_gain_dbfs,
+        help="WebRTC automatic gain target, dB below full scale (0: off)",
+    )
     parser.add_argument("--end-silence-ms", type=int, default=VadConfig().end_silence_ms)
-    parser.add_argument("--renew-after-s", type=float, default=AsrConfig().renew_after_s,
-                        help="fresh KaldiRecognizers after this much decoded audio (0: never)")
+    parser.add_argument(
+        "--renew-after-s",
+        type=float,
+        default=AsrConfig().renew_after_s,
+        help="fresh KaldiRecognizers after this much decoded audio (0: never)",
+    )
     parser.add_argument("--command-end-silence-ms", type=int, default=AsrConfig().command_end_silence_ms)
     parser.add_argument("--early-commit-ms", type=int, default=AsrConfig().early_commit_ms)
     parser.add_argument("--early-commit-silence-ms", type=int, default=AsrConfig().early_commit_silence_ms)

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import pymunk
 
-from babi.protocol import Drive, Motor, MotorCode, STOP
+from babi.protocol import STOP, Drive, Motor, MotorCode
 
 GRAVITY_MM_S2 = 9810.0
 
@@ -355,7 +355,9 @@ class Body:
 
     def outline_m(self) -> list[tuple[float, float]]:
         """Chassis corners in world metres, for drawing."""
-        return [(v.x / 1000.0, v.y / 1000.0) for v in (self.chassis.local_to_world(c) for c in self.shape.get_vertices())]
+        return [
+            (v.x / 1000.0, v.y / 1000.0) for v in (self.chassis.local_to_world(c) for c in self.shape.get_vertices())
+        ]
 
     def wheel_points_m(self) -> list[tuple[float, float]]:
         """Left wheel, right wheel, caster contact points in world metres."""

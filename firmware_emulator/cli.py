@@ -13,7 +13,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from babi.errors import BabiError, ConfigError
-
 from firmware_emulator.render import RENDER_SUFFIXES
 
 if TYPE_CHECKING:
@@ -29,16 +28,31 @@ def _box(text: str) -> tuple[float, float]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--pty", action="store_true", required=True,
-                        help="serve on a pseudo-terminal (prints 'pty: /dev/pts/N' first); the only mode")
+    parser.add_argument(
+        "--pty",
+        action="store_true",
+        required=True,
+        help="serve on a pseudo-terminal (prints 'pty: /dev/pts/N' first); the only mode",
+    )
     parser.add_argument("--log", metavar="FILE", type=Path, help="JSON-lines frame log")
     parser.add_argument("--render", metavar="FILE", type=Path, help="draw the trajectory at exit (.png or .svg)")
-    parser.add_argument("--watchdog", metavar="S", type=float, default=2.0,
-                        help="stop motors after S seconds without a frame (0 disables; default 2)")
+    parser.add_argument(
+        "--watchdog",
+        metavar="S",
+        type=float,
+        default=2.0,
+        help="stop motors after S seconds without a frame (0 disables; default 2)",
+    )
     parser.add_argument("--link", metavar="PATH", type=Path, help="also make PATH a symlink to the pty")
     parser.add_argument("--step-hz", metavar="HZ", type=float, default=500.0, help="physics rate (default 500)")
-    parser.add_argument("--box", metavar="X,Y", type=_box, action="append", default=[],
-                        help="put a free box of the robot's size and weight at X,Y metres (repeatable)")
+    parser.add_argument(
+        "--box",
+        metavar="X,Y",
+        type=_box,
+        action="append",
+        default=[],
+        help="put a free box of the robot's size and weight at X,Y metres (repeatable)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -54,9 +68,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--step-hz {args.step_hz}: must be > 0")
     frame_log = FrameLog(args.log) if args.log is not None else None
     try:
-        emulator = Emulator(
-            watchdog_s=args.watchdog, log=frame_log, start_time=time.monotonic(), step_hz=args.step_hz
-        )
+        emulator = Emulator(watchdog_s=args.watchdog, log=frame_log, start_time=time.monotonic(), step_hz=args.step_hz)
         for x, y in args.box:
             emulator.body.add_box(x_m=x, y_m=y)
         asyncio.run(_serve(emulator, args.link))

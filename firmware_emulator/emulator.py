@@ -13,7 +13,6 @@ from typing import Any
 
 from babi.errors import ConfigError
 from babi.protocol import STOP, MotorCode
-
 from firmware_emulator.body import Body, BodyParams
 from firmware_emulator.chip import Chip, ChipEvent, Frame, Garbage
 from firmware_emulator.framelog import FrameLog

@@ -20,7 +20,6 @@ from collections.abc import Callable
 from pathlib import Path
 
 from babi.errors import ConfigError
-
 from firmware_emulator.emulator import Emulator
 
 log = logging.getLogger(__name__)

@@ -69,20 +69,37 @@ def render(emulator: Emulator, path: str | os.PathLike[str]) -> Path:
     wheel_len, wheel_w = 0.030, 0.010
     c, s = body.chassis.rotation_vector
     for wx, wy in body.wheel_points_m()[:2]:
-        corners = [(u, v) for u, v in ((wheel_len / 2, wheel_w / 2), (-wheel_len / 2, wheel_w / 2),
-                                          (-wheel_len / 2, -wheel_w / 2), (wheel_len / 2, -wheel_w / 2))]
+        corners = [
+            (u, v)
+            for u, v in (
+                (wheel_len / 2, wheel_w / 2),
+                (-wheel_len / 2, wheel_w / 2),
+                (-wheel_len / 2, -wheel_w / 2),
+                (wheel_len / 2, -wheel_w / 2),
+            )
+        ]
         top.add_patch(Polygon([(wx + c * u - s * v, wy + s * u + c * v) for u, v in corners], fc="0.15"))
     cx, cy = body.wheel_points_m()[2]
     top.add_patch(Circle((cx, cy), 0.006, fc="0.4"))
     arrow = 0.07
-    top.annotate("", xy=(state["x_m"] + c * arrow, state["y_m"] + s * arrow), xytext=(state["x_m"], state["y_m"]),
-                 arrowprops={"arrowstyle": "-|>", "color": "#c00000", "lw": 2})
+    top.annotate(
+        "",
+        xy=(state["x_m"] + c * arrow, state["y_m"] + s * arrow),
+        xytext=(state["x_m"], state["y_m"]),
+        arrowprops={"arrowstyle": "-|>", "color": "#c00000", "lw": 2},
+    )
     for index, box in enumerate(body.boxes):
         verts = [(v.x / 1000.0, v.y / 1000.0) for v in (box.body.local_to_world(p) for p in box.shape.get_vertices())]
-        top.add_patch(Polygon(verts, closed=True, fc="#9dc3e6", ec="#1f4e79", alpha=0.8,
-                              label="free box" if index == 0 else None))
-    everything = np.vstack([points, np.array(body.outline_m()), np.array(_outline(params, x0, y0, h0))]
-                           + [np.array([(v.x / 1000.0, v.y / 1000.0) for v in (b.body.local_to_world(p) for p in b.shape.get_vertices())]) for b in body.boxes])
+        top.add_patch(
+            Polygon(verts, closed=True, fc="#9dc3e6", ec="#1f4e79", alpha=0.8, label="free box" if index == 0 else None)
+        )
+    everything = np.vstack(
+        [points, np.array(body.outline_m()), np.array(_outline(params, x0, y0, h0))]
+        + [
+            np.array([(v.x / 1000.0, v.y / 1000.0) for v in (b.body.local_to_world(p) for p in b.shape.get_vertices())])
+            for b in body.boxes
+        ]
+    )
     lo, hi = everything.min(axis=0), everything.max(axis=0)
     centre, span = (lo + hi) / 2, float((hi - lo).max()) + 0.1
     top.set_xlim(centre[0] - span / 2, centre[0] + span / 2)
@@ -102,12 +119,28 @@ def render(emulator: Emulator, path: str | os.PathLike[str]) -> Path:
     foot_x = half_len - params.leg_length_mm * math.cos(lower)
     side.plot([-half_len - 20, half_len + 40], [0, 0], color="0.3", lw=1)
     side.plot([foot_x, half_len], [0, hip_y], color="0.15", lw=4, solid_capstyle="round", label="legs (lower joint)")
-    side.add_patch(Polygon([(-half_len, hip_y), (half_len, hip_y), (half_len, hip_y + params.closed_height_mm),
-                            (-half_len, hip_y + params.closed_height_mm)], fc="#f4b183", ec="#9c4f1a"))
+    side.add_patch(
+        Polygon(
+            [
+                (-half_len, hip_y),
+                (half_len, hip_y),
+                (half_len, hip_y + params.closed_height_mm),
+                (-half_len, hip_y + params.closed_height_mm),
+            ],
+            fc="#f4b183",
+            ec="#9c4f1a",
+        )
+    )
     hinge = (half_len, hip_y + params.closed_height_mm)
     tip = (hinge[0] - params.head_rise_mm * math.cos(upper), hinge[1] + params.head_rise_mm * math.sin(upper))
-    side.plot([hinge[0], tip[0]], [hinge[1], tip[1]], color="#2f5597", lw=6, solid_capstyle="round",
-              label="head (upper joint)")
+    side.plot(
+        [hinge[0], tip[0]],
+        [hinge[1], tip[1]],
+        color="#2f5597",
+        lw=6,
+        solid_capstyle="round",
+        label="head (upper joint)",
+    )
     camera_y = tip[1] + 15 * body.camera.value
     side.plot([tip[0], tip[0]], [tip[1], camera_y], color="#7030a0", lw=3)
     side.plot(tip[0], camera_y, "o", color="#7030a0", ms=6, label="camera")

@@ -45,11 +45,16 @@ class EmulatorProcess:
 def start_emulator(log: Path, *extra: str) -> EmulatorProcess:
     proc = subprocess.Popen(
         [PYTHON, "-m", "firmware_emulator", "--pty", "--log", str(log), *extra],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=REPO,
     )
     assert proc.stdout is not None
     first = proc.stdout.readline().strip()
-    assert first.startswith("pty: "), f"emulator said {first!r}; stderr: {proc.stderr.read() if proc.poll() is not None else ''}"
+    assert first.startswith("pty: "), (
+        f"emulator said {first!r}; stderr: {proc.stderr.read() if proc.poll() is not None else ''}"
+    )
     return EmulatorProcess(proc=proc, pty=first.removeprefix("pty: "), log=log)
 
 
@@ -62,11 +67,17 @@ def emulator(tmp_path: Path) -> Iterator[EmulatorProcess]:
         emu.stop()
 
 
-def babi(*args: str, env: dict[str, str] | None = None, timeout: float = 60, check: bool = False,
-         input: str | None = None) -> subprocess.CompletedProcess[str]:
+def babi(
+    *args: str, env: dict[str, str] | None = None, timeout: float = 60, check: bool = False, input: str | None = None
+) -> subprocess.CompletedProcess[str]:
     result = subprocess.run(
-        [PYTHON, "-m", "babi", *args], capture_output=True, text=True, timeout=timeout,
-        env={**os.environ, **(env or {})}, cwd=REPO, input=input,
+        [PYTHON, "-m", "babi", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env={**os.environ, **(env or {})},
+        cwd=REPO,
+        input=input,
     )
     if check:
         assert result.returncode == 0, f"babi {' '.join(args)} -> {result.returncode}\n{result.stdout}\n{result.stderr}"
@@ -97,8 +108,14 @@ class DaemonProcess:
         return self.log_path.read_text()
 
 
-def start_daemon(tmp_path: Path, *args: str, config: str = "", env: dict[str, str] | None = None,
-                 wait: float = 30, wait_connected: bool = True) -> DaemonProcess:
+def start_daemon(
+    tmp_path: Path,
+    *args: str,
+    config: str = "",
+    env: dict[str, str] | None = None,
+    wait: float = 30,
+    wait_connected: bool = True,
+) -> DaemonProcess:
     socket = tmp_path / "babi.sock"
     config_path = tmp_path / "config.toml"
     config_path.write_text('[speech]\nengine = "null"\n[audio]\nplayer = "null"\n' + config)
@@ -106,7 +123,11 @@ def start_daemon(tmp_path: Path, *args: str, config: str = "", env: dict[str, st
     env = {**os.environ, **(env or {})}
     proc = subprocess.Popen(
         [PYTHON, "-m", "babi", "-v", "run", "--config", str(config_path), "--socket", str(socket), *args],
-        stdout=subprocess.DEVNULL, stderr=log_path.open("w"), text=True, cwd=REPO, env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=log_path.open("w"),
+        text=True,
+        cwd=REPO,
+        env=env,
     )
     deadline = time.monotonic() + wait
     while time.monotonic() < deadline:

@@ -21,7 +21,7 @@ def test_motion_open_code_by_code_and_gap_by_gap(emulator) -> None:
     assert [f["code"] for f in frames] == OPEN
     gaps = [b["t"] - a["t"] for a, b in zip(frames, frames[1:])]
     assert gaps == pytest.approx(OPEN_GAPS_S, abs=0.01)
-    assert frames[-1]["state"]["motors"] == {m: "stop" for m in frames[-1]["state"]["motors"]}
+    assert frames[-1]["state"]["motors"] == dict.fromkeys(frames[-1]["state"]["motors"], "stop")
     assert frames[-1]["state"]["height_mm"] == pytest.approx(170, abs=3)
 
 

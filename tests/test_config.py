@@ -27,8 +27,19 @@ def test_the_documented_config_file_is_exactly_the_defaults() -> None:
 
 def test_every_default_key_is_documented_in_config_toml() -> None:
     text = (REPO / "config.toml").read_text()
-    for section in ("daemon", "transport", "transport.serial", "transport.ble", "transport.link", "emulator",
-                    "motion", "chat", "speech", "audio", "face"):
+    for section in (
+        "daemon",
+        "transport",
+        "transport.serial",
+        "transport.ble",
+        "transport.link",
+        "emulator",
+        "motion",
+        "chat",
+        "speech",
+        "audio",
+        "face",
+    ):
         assert f"[{section}]" in text
     config = Config()
     for section in ("daemon", "emulator", "motion", "speech", "audio", "face"):

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import babi, start_daemon
+from tests.conftest import babi
 
 OPEN = ["00002+", "00000+", "00002+", "00000+", "00002+", "00000+", "00010+", "00000+"]
 
@@ -52,7 +52,7 @@ def test_stop_mid_dance_stops_the_motors_within_100_ms(emulator, daemon_factory)
     frames = emulator.frames()
     last = frames[-1]
     assert last["code"] == "00000+"
-    assert last["state"]["motors"] == {m: "stop" for m in last["state"]["motors"]}
+    assert last["state"]["motors"] == dict.fromkeys(last["state"]["motors"], "stop")
     # `mono` is the emulator's monotonic clock, the same clock as ours.
     assert last["mono"] - t_stop < 0.1
     assert any(f["code"] != "00000+" for f in frames)  # it was dancing
@@ -112,7 +112,7 @@ def test_garbage_oversized_and_half_requests_get_errors_and_the_daemon_lives(dae
     assert r["ok"] is False and "not a JSON request" in r["error"]
     [r] = _raw(daemon.socket, b'{"type": "fly"}\n')
     assert r["ok"] is False and "unknown request type 'fly'" in r["error"]
-    [r] = _raw(daemon.socket, b'[1, 2]\n')
+    [r] = _raw(daemon.socket, b"[1, 2]\n")
     assert r["ok"] is False and "JSON object" in r["error"]
     [r] = _raw(daemon.socket, b'{"type": "say"}\n')
     assert r["ok"] is False and "'text'" in r["error"]
@@ -128,7 +128,9 @@ def test_garbage_oversized_and_half_requests_get_errors_and_the_daemon_lives(dae
     assert daemon.say("open").stdout.strip() == "Hello, I am BaBi."
 
 
-def test_an_answer_with_an_emotion_shows_that_face_and_plays_its_motion(emulator, daemon_factory, tmp_path: Path) -> None:
+def test_an_answer_with_an_emotion_shows_that_face_and_plays_its_motion(
+    emulator, daemon_factory, tmp_path: Path
+) -> None:
     face = tmp_path / "face.svg"
     daemon = daemon_factory("--port", emulator.pty, config=f'[face]\noutput = "{face}"\nplay_motion = true\n')
     reply = json.loads(daemon.say("Are you happy?", "--json").stdout)
@@ -170,4 +172,6 @@ def test_emulator_log_of_the_in_process_body(tmp_path: Path, daemon_factory) -> 
     codes = [r["code"] for r in records if "code" in r]
     assert codes == ["00000+", "00020+", "00001+", "00000+"]
     assert all({"t", "mono", "state"} <= set(r) for r in records if "code" in r)
-    assert {"x_m", "y_m", "heading_deg", "lower_joint_deg", "upper_joint_deg", "camera_lift", "motors"} <= set(records[-1]["state"])
+    assert {"x_m", "y_m", "heading_deg", "lower_joint_deg", "upper_joint_deg", "camera_lift", "motors"} <= set(
+        records[-1]["state"]
+    )

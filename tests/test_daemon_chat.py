@@ -88,8 +88,10 @@ def ask(daemon, text: str) -> tuple[dict, float]:
 
 
 def test_openai_backend_with_key_from_env_and_history(tmp_path: Path, chat_server: ChatServer) -> None:
-    config = (f'[chat]\nbackend = "openai"\nbase_url = "http://127.0.0.1:{chat_server.port}"\n'
-              f'model = "tiny"\napi_key_env = "BABI_TEST_KEY"\ntimeout_s = 2.0\n')
+    config = (
+        f'[chat]\nbackend = "openai"\nbase_url = "http://127.0.0.1:{chat_server.port}"\n'
+        f'model = "tiny"\napi_key_env = "BABI_TEST_KEY"\ntimeout_s = 2.0\n'
+    )
     daemon = start_daemon(tmp_path, config=config, env={"BABI_TEST_KEY": "sk-secret-123"})
     try:
         first, _ = ask(daemon, "What is Newton's first law?")
@@ -100,7 +102,9 @@ def test_openai_backend_with_key_from_env_and_history(tmp_path: Path, chat_serve
         messages = last["body"]["messages"]
         assert messages[0]["role"] == "system" and "BaBi" in messages[0]["content"]
         assert [m["content"] for m in messages[1:]] == [
-            "What is Newton's first law?", "LLM says: What is Newton's first law?", "And the second?"
+            "What is Newton's first law?",
+            "LLM says: What is Newton's first law?",
+            "And the second?",
         ]
         assert last["body"]["model"] == "tiny"
         # Commands never reach the chat server.
@@ -124,7 +128,9 @@ def test_ollama_backend(tmp_path: Path, chat_server: ChatServer) -> None:
 
 
 @pytest.mark.parametrize("mode", ["slow", "garbage", "error", "dead"])
-def test_failing_backend_falls_back_to_the_builtin_answer_in_time(tmp_path: Path, chat_server: ChatServer, mode: str) -> None:
+def test_failing_backend_falls_back_to_the_builtin_answer_in_time(
+    tmp_path: Path, chat_server: ChatServer, mode: str
+) -> None:
     port = chat_server.port
     if mode == "dead":
         with socket.socket() as s:  # a port nobody listens on
@@ -132,8 +138,10 @@ def test_failing_backend_falls_back_to_the_builtin_answer_in_time(tmp_path: Path
             port = s.getsockname()[1]
     chat_server.mode = mode
     timeout = 1.0
-    config = (f'[chat]\nbackend = "openai"\nbase_url = "http://127.0.0.1:{port}"\nmodel = "m"\n'
-              f'timeout_s = {timeout}\nretry_s = 0.0\n')
+    config = (
+        f'[chat]\nbackend = "openai"\nbase_url = "http://127.0.0.1:{port}"\nmodel = "m"\n'
+        f"timeout_s = {timeout}\nretry_s = 0.0\n"
+    )
     daemon = start_daemon(tmp_path, config=config)
     try:
         for _ in range(3):

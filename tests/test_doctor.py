@@ -37,11 +37,16 @@ def test_running_daemon_and_chat_backends(tmp_path: Path) -> None:
             daemon.stop()
         # Ollama's /api/tags is not served by the test server: HTTP 404 is reported, not hidden.
         assert found["chat"]["ok"] is False and "HTTP 404" in found["chat"]["detail"]
-        config.write_text(f'[chat]\nbackend = "openai"\nbase_url = "http://127.0.0.1:{server.port}"\n'
-                          f'api_key_env = "BABI_DOCTOR_KEY_UNSET"\n')
+        config.write_text(
+            f'[chat]\nbackend = "openai"\nbase_url = "http://127.0.0.1:{server.port}"\n'
+            f'api_key_env = "BABI_DOCTOR_KEY_UNSET"\n'
+        )
         rc, found = findings("--config", str(config))
         assert rc == 1 and found["chat"]["ok"] is False
-        assert "BABI_DOCTOR_KEY_UNSET" in found["chat"]["detail"] and "export BABI_DOCTOR_KEY_UNSET" in found["chat"]["fix"]
+        assert (
+            "BABI_DOCTOR_KEY_UNSET" in found["chat"]["detail"]
+            and "export BABI_DOCTOR_KEY_UNSET" in found["chat"]["fix"]
+        )
     finally:
         server.close()
 
@@ -49,8 +54,9 @@ def test_running_daemon_and_chat_backends(tmp_path: Path) -> None:
 def test_ble_without_dbus_says_what_to_start(tmp_path: Path) -> None:
     config = tmp_path / "c.toml"
     config.write_text('[transport]\nkind = "ble"\n[transport.ble]\nname = "HMSoft"\n[speech]\nengine = "null"\n')
-    result = babi("doctor", "--json", "--config", str(config),
-                  env={"DBUS_SYSTEM_BUS_ADDRESS": f"unix:path={tmp_path}/no-bus"})
+    result = babi(
+        "doctor", "--json", "--config", str(config), env={"DBUS_SYSTEM_BUS_ADDRESS": f"unix:path={tmp_path}/no-bus"}
+    )
     found = {f["part"]: f for f in json.loads(result.stdout)}
     assert result.returncode == 1
     assert found["body"]["ok"] is False and "D-Bus" in found["body"]["detail"]

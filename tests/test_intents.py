@@ -8,7 +8,13 @@ from hypothesis import strategies as st
 
 from babi.errors import ConfigError
 from babi.intents import (
-    DEFAULT_COMMANDS, Command, Intent, IntentMatcher, commands_from_config, merge_commands, normalize_text,
+    DEFAULT_COMMANDS,
+    Command,
+    Intent,
+    IntentMatcher,
+    commands_from_config,
+    merge_commands,
+    normalize_text,
 )
 
 EN = IntentMatcher(DEFAULT_COMMANDS, language="en")
@@ -60,8 +66,16 @@ def test_chinese_commands(text, command, reply):
 
 @pytest.mark.parametrize(
     "text",
-    ["Can I chat with you?", "Are you happy?", "What is Newton's first law?", "Tell me a joke",
-     "How do I cook braised pork?", "", "   ", "!!!"],
+    [
+        "Can I chat with you?",
+        "Are you happy?",
+        "What is Newton's first law?",
+        "Tell me a joke",
+        "How do I cook braised pork?",
+        "",
+        "   ",
+        "!!!",
+    ],
 )
 def test_thesis_chat_lines_are_chat(text):
     intent = EN.match(text)
@@ -76,8 +90,16 @@ def test_thesis_chinese_chat_lines_are_chat(text):
 
 @pytest.mark.parametrize(
     "text",
-    ["don't open", "Do not open!", "never open the box", "Don\u2019t open", "dont open", "please don't stop",
-     "never ever spin", "do not you dare... no: do not dance"],
+    [
+        "don't open",
+        "Do not open!",
+        "never open the box",
+        "Don\u2019t open",
+        "dont open",
+        "please don't stop",
+        "never ever spin",
+        "do not you dare... no: do not dance",
+    ],
 )
 def test_negated_phrases_are_not_commands(text):
     assert EN.match(text).kind == "chat", text
@@ -144,11 +166,17 @@ def test_reply_falls_back_to_english():
 
 
 def test_commands_from_config():
-    commands = commands_from_config({
-        "wave": {"phrases": {"en": ["wave", "say hi"], "zh": ["挥手"]}, "reply": {"en": "Hi!"},
-                 "motion": "wave", "preempt": False},
-        "shush": {"phrases": ["be quiet"], "stop": True},
-    })
+    commands = commands_from_config(
+        {
+            "wave": {
+                "phrases": {"en": ["wave", "say hi"], "zh": ["挥手"]},
+                "reply": {"en": "Hi!"},
+                "motion": "wave",
+                "preempt": False,
+            },
+            "shush": {"phrases": ["be quiet"], "stop": True},
+        }
+    )
     matcher = IntentMatcher(commands)
     assert matcher.match("Say hi!").command.motion == "wave"
     assert not matcher.match("wave").command.preempt
@@ -187,7 +215,10 @@ def test_any_text_gives_an_intent(text):
             assert intent.phrase in intent.text
 
 
-@given(st.sampled_from(["open", "dance", "sing", "spin", "come here"]),
-       st.sampled_from(["", "babi ", "hey ", "now "]), st.sampled_from(["", " please", " now", "!"]))
+@given(
+    st.sampled_from(["open", "dance", "sing", "spin", "come here"]),
+    st.sampled_from(["", "babi ", "hey ", "now "]),
+    st.sampled_from(["", " please", " now", "!"]),
+)
 def test_phrase_in_any_frame_matches(phrase, before, after):
     assert EN.match(before + phrase + after).kind == "command"

@@ -45,8 +45,14 @@ async def test_one_hundred_drops_mid_motion_all_survived() -> None:
     emulator = Emulator(watchdog_s=2.0)
     transport = CountingTransport(emulator)
     bus = EventBus()
-    body = Body(transport, LIB, bus, scheduler_config=SchedulerConfig(spin_s=0),
-                backoff=Backoff(initial_s=0.2, max_s=2.0), rng=random.Random(7))
+    body = Body(
+        transport,
+        LIB,
+        bus,
+        scheduler_config=SchedulerConfig(spin_s=0),
+        backoff=Backoff(initial_s=0.2, max_s=2.0),
+        rng=random.Random(7),
+    )
     states: list[str] = []
     sent_while_down: list[CodeSent] = []
     bus.add_listener(lambda e: states.append(e.state), LinkStateChanged)
@@ -149,8 +155,9 @@ async def test_ble_link_dropped_mid_dance_refuses_then_reconnects_with_stop_firs
 
     radio = FakeRadio()
     robot = radio.add(FakePeripheral("C8:FD:19:4A:0B:11", "HMSoft"))
-    transport = BleTransport(BleConfig(address=robot.address, scan_timeout_s=0.5),
-                             scanner_factory=radio.scanner, client_factory=radio.client)
+    transport = BleTransport(
+        BleConfig(address=robot.address, scan_timeout_s=0.5), scanner_factory=radio.scanner, client_factory=radio.client
+    )
     bus = EventBus()
     states: list[str] = []
     bus.add_listener(lambda e: states.append(e.state), LinkStateChanged)

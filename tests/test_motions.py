@@ -15,8 +15,14 @@ def timeline(name: str) -> list[tuple[int, str]]:
 
 def test_thesis_sequences() -> None:
     assert timeline("open") == [
-        (0, "00002+"), (300, "00000+"), (1300, "00002+"), (1600, "00000+"),
-        (2600, "00002+"), (2900, "00000+"), (3900, "00010+"), (4900, "00000+"),
+        (0, "00002+"),
+        (300, "00000+"),
+        (1300, "00002+"),
+        (1600, "00000+"),
+        (2600, "00002+"),
+        (2900, "00000+"),
+        (3900, "00010+"),
+        (4900, "00000+"),
     ]
     assert timeline("close") == [(0, "00020+"), (1000, "00001+"), (1900, "00000+")]
     assert timeline("come on") == [(0, "01000+"), (900, "00100+"), (1800, "00000+")]
@@ -46,8 +52,12 @@ def load(text: str) -> list:
 
 
 def test_errors_name_file_motion_step_and_field() -> None:
-    with pytest.raises(MotionLoadError, match=r"test.toml: motion 'wave', track 'arm', step 2: field 'code': .*position 3"):
-        load('[[motions.wave.tracks]]\nname = "arm"\nsteps = [{ code = "00002+", ms = 10 }, { code = "00702+", ms = 10 }]\n')
+    with pytest.raises(
+        MotionLoadError, match=r"test.toml: motion 'wave', track 'arm', step 2: field 'code': .*position 3"
+    ):
+        load(
+            '[[motions.wave.tracks]]\nname = "arm"\nsteps = [{ code = "00002+", ms = 10 }, { code = "00702+", ms = 10 }]\n'
+        )
     with pytest.raises(MotionLoadError, match=r"step 1: field 'ms'"):
         load('[[motions.wave.tracks]]\nsteps = [{ code = "00002+", ms = "long" }]\n')
     with pytest.raises(MotionLoadError, match=r"step 1: unknown field\(s\) \['speed'\]"):
@@ -57,7 +67,9 @@ def test_errors_name_file_motion_step_and_field() -> None:
     with pytest.raises(MotionLoadError, match="not valid TOML"):
         load("[[motions.wave.tracks]\n")
     with pytest.raises(MotionLoadError, match="no such file"):
-        load('[[motions.wave.tracks]]\nsteps = [{ code = "00002+", ms = 5 }]\n[[motions.wave.tracks]]\naudio = "nope.wav"\n')
+        load(
+            '[[motions.wave.tracks]]\nsteps = [{ code = "00002+", ms = 5 }]\n[[motions.wave.tracks]]\naudio = "nope.wav"\n'
+        )
 
 
 def test_two_tracks_claiming_one_motor_is_a_load_error() -> None:
@@ -72,7 +84,9 @@ steps = [{ left_wheel = "reverse", right_wheel = "forward", ms = 100 }]
     with pytest.raises(MotionLoadError, match="tracks 'a' and 'b' both claim motor left_wheel"):
         load(text)
     with pytest.raises(MotionLoadError, match="both claim"):
-        load('[[motions.c.tracks]]\nsteps = [{ code = "00002+", ms = 5 }]\n[[motions.c.tracks]]\nsteps = [{ camera_lift = "forward", ms = 5 }]\n')
+        load(
+            '[[motions.c.tracks]]\nsteps = [{ code = "00002+", ms = 5 }]\n[[motions.c.tracks]]\nsteps = [{ camera_lift = "forward", ms = 5 }]\n'
+        )
 
 
 def test_declared_motors_bound_a_track() -> None:
@@ -90,14 +104,19 @@ name = "joint"
 steps = [{ ms = 100 }, { upper_joint = "forward", ms = 400 }]
 """)
     assert [(t, str(c)) for t, c in motion.timeline()] == [
-        (0, "02000+"), (100, "02002+"), (300, "00002+"), (500, "00000+")
+        (0, "02000+"),
+        (100, "02002+"),
+        (300, "00002+"),
+        (500, "00000+"),
     ]
 
 
 def test_library_overrides_and_unknown_names(tmp_path: Path) -> None:
     lib = MotionLibrary.builtin()
     extra = tmp_path / "mine.toml"
-    extra.write_text('[motions.open]\ndescription = "mine"\n[[motions.open.tracks]]\nsteps = [{ code = "00002+", ms = 5 }]\n')
+    extra.write_text(
+        '[motions.open]\ndescription = "mine"\n[[motions.open.tracks]]\nsteps = [{ code = "00002+", ms = 5 }]\n'
+    )
     lib.load_file(extra)
     assert lib["open"].description == "mine"
     assert lib["Come on"].name == "come_on"

@@ -23,12 +23,21 @@ def test_every_package_directory_is_listed() -> None:
 
 
 def test_wheel_has_the_motions_tunes_and_builtin_plugins(tmp_path: Path) -> None:
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q",
-                    "-w", str(tmp_path), str(REPO)], check=True, capture_output=True)
+    subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(tmp_path), str(REPO)],
+        check=True,
+        capture_output=True,
+    )
     [wheel] = tmp_path.glob("babi-*.whl")
     names = set(zipfile.ZipFile(wheel).namelist())
-    for name in ("babi/motions/library.toml", "babi/motions/audio/dance.wav", "babi/motions/audio/sing.wav",
-                 "babi_plugins/smalltalk.py", "babi_plugins/motions.toml", "firmware_emulator/body.py"):
+    for name in (
+        "babi/motions/library.toml",
+        "babi/motions/audio/dance.wav",
+        "babi/motions/audio/sing.wav",
+        "babi_plugins/smalltalk.py",
+        "babi_plugins/motions.toml",
+        "firmware_emulator/body.py",
+    ):
         assert name in names, name
     entry_points = next(n for n in names if n.endswith("entry_points.txt"))
     text = zipfile.ZipFile(wheel).read(entry_points).decode()

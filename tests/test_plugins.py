@@ -7,7 +7,7 @@ from pathlib import Path
 
 from tests.conftest import babi, start_daemon
 
-GOOD = '''
+GOOD = """
 from babi.intents import Command
 from babi.motions import Motion
 
@@ -23,16 +23,16 @@ def setup(ctx):
     ctx.add_motion(Motion.from_codes("wiggle", [("01200+", 200), ("02100+", 200)]))
     ctx.add_command(Command("wiggle", {"en": ("wiggle",)}, {"en": ctx.settings.get("reply", "Wiggle!")}, "wiggle"))
     ctx.add_skill(Weather())
-'''
+"""
 
 BROKEN_IMPORT = "import not_a_module_anywhere\n"
-BROKEN_SETUP = '''
+BROKEN_SETUP = """
 from babi.intents import Command
 
 def setup(ctx):
     ctx.add_command(Command("half", {"en": ("half",)}, {"en": "half"}, None))
     raise RuntimeError("kaboom")
-'''
+"""
 
 
 def test_plugins_load_and_a_broken_one_is_isolated(tmp_path: Path) -> None:
@@ -52,7 +52,9 @@ def test_plugins_load_and_a_broken_one_is_isolated(tmp_path: Path) -> None:
         status = json.loads(babi("status", "--json", "--socket", str(daemon.socket)).stdout)
         by_name = {p["name"]: p for p in status["plugins"]}
         assert by_name["good"]["loaded"] is True
-        assert by_name["broken_import"]["loaded"] is False and "not_a_module_anywhere" in by_name["broken_import"]["error"]
+        assert (
+            by_name["broken_import"]["loaded"] is False and "not_a_module_anywhere" in by_name["broken_import"]["error"]
+        )
         assert by_name["broken_setup"]["loaded"] is False and "kaboom" in by_name["broken_setup"]["error"]
         log = daemon.log()
         assert "plugin broken_setup" in log and "kaboom" in log
@@ -69,8 +71,11 @@ def test_builtin_plugins_are_loaded_and_answer_before_chat(tmp_path: Path) -> No
         assert {"smalltalk", "clock", "jokes", "motions"} <= loaded
         assert {"nod", "look", "back_off"} <= set(status["motions"])
         joke = json.loads(daemon.say("Tell me a joke", "--json").stdout)
-        assert joke["intent"] == "chat" and "?" in joke["reply"] and joke["reply"] != json.loads(
-            daemon.say("tell me a joke", "--json").stdout)["reply"]  # jokes rotate
+        assert (
+            joke["intent"] == "chat"
+            and "?" in joke["reply"]
+            and joke["reply"] != json.loads(daemon.say("tell me a joke", "--json").stdout)["reply"]
+        )  # jokes rotate
         assert json.loads(daemon.say("What time is it?", "--json").stdout)["reply"].startswith("It is ")
         nod = json.loads(daemon.say("nod please", "--json").stdout)
         assert nod["motion"] == "nod" and nod["reply"] == "Yes!"

@@ -5,9 +5,8 @@ import asyncio
 import pytest
 
 from babi.errors import LinkLostError
-from babi.events import CodeSent, MotionAborted, MotionFinished, MotionStarted
+from babi.events import CodeSent, MotionAborted, MotionStarted
 from babi.motions import Motion, MotionLibrary
-from babi.protocol import MotorCode
 from babi.scheduler import MotionBusyError, MotionScheduler, Outcome, Policy, SchedulerConfig
 from babi.transport.emulator import EmulatorTransport
 from firmware_emulator.emulator import Emulator
@@ -37,8 +36,14 @@ async def test_open_arrives_code_by_code_on_its_deadlines() -> None:
     result = await (await scheduler.play(LIB["open"])).wait()
     assert result.outcome is Outcome.FINISHED
     assert received(transport) == [
-        (0.0, "00002+"), (0.3, "00000+"), (1.3, "00002+"), (1.6, "00000+"),
-        (2.6, "00002+"), (2.9, "00000+"), (3.9, "00010+"), (4.9, "00000+"),
+        (0.0, "00002+"),
+        (0.3, "00000+"),
+        (1.3, "00002+"),
+        (1.6, "00000+"),
+        (2.6, "00002+"),
+        (2.9, "00000+"),
+        (3.9, "00010+"),
+        (4.9, "00000+"),
     ]
     await scheduler.close()
     assert received(transport)[-1][1] == "00000+"
@@ -63,7 +68,7 @@ async def test_stop_preempts_at_once_and_ends_stopped() -> None:
     loop = asyncio.get_running_loop()
     t_stop = loop.time()
     await scheduler.stop()
-    assert (await run.wait()) .outcome is Outcome.ABORTED
+    assert (await run.wait()).outcome is Outcome.ABORTED
     last_t, last_code = transport.emulator.frames[-1]
     assert str(last_code) == "00000+"
     assert last_t - transport.emulator.frames[0][0] == pytest.approx(1.1, abs=1e-6)
@@ -99,7 +104,15 @@ async def test_queue_policy_plays_in_order_and_refuses_when_full() -> None:
     assert all(r.outcome is Outcome.FINISHED for r in results)
     assert loop.time() - t0 == pytest.approx(1.8 + 1.9 + 2.0)
     assert [c for _, c in received(transport)] == [
-        "01000+", "00100+", "00000+", "00020+", "00001+", "00000+", "01200+", "01200+", "00000+"
+        "01000+",
+        "00100+",
+        "00000+",
+        "00020+",
+        "00001+",
+        "00000+",
+        "01200+",
+        "01200+",
+        "00000+",
     ]  # the rotation's 2 s hold gets one keepalive at 1 s
     await scheduler.close()
 

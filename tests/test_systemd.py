@@ -40,7 +40,15 @@ def test_ready_watchdog_and_stopping(tmp_path: Path) -> None:
 
 def test_unit_file_has_the_service_contract() -> None:
     unit = (Path(__file__).parent.parent / "packaging" / "babi.service").read_text()
-    for line in ("Type=notify", "WatchdogSec=", "Restart=on-failure", "RuntimeDirectory=babi",
-                 "NoNewPrivileges=yes", "ProtectSystem=strict", "ProtectHome=yes", "User=babi"):
+    for line in (
+        "Type=notify",
+        "WatchdogSec=",
+        "Restart=on-failure",
+        "RuntimeDirectory=babi",
+        "NoNewPrivileges=yes",
+        "ProtectSystem=strict",
+        "ProtectHome=yes",
+        "User=babi",
+    ):
         assert line in unit
     assert "dialout" in unit and "bluetooth" in unit and "audio" in unit

@@ -4,6 +4,8 @@ Every source is an `AudioSource`: entered with ``async with``, then iterated for
 `AudioFrame` objects of exactly ``frame_ms`` of audio each (the last one zero-padded).
 """
 
+from babi.audio.microphone import MicrophoneSource
+from babi.audio.pcm import PcmBufferSource, RawPcmSource
 from babi.audio.source import (
     SAMPLE_RATE,
     SAMPLE_WIDTH,
@@ -13,8 +15,6 @@ from babi.audio.source import (
     Pacer,
     frame_bytes,
 )
-from babi.audio.microphone import MicrophoneSource
-from babi.audio.pcm import PcmBufferSource, RawPcmSource
 from babi.audio.wav import WavFileSource, read_wav_16k
 
 __all__ = [
@@ -23,12 +23,11 @@ __all__ = [
     "AudioFrame",
     "AudioSource",
     "Framer",
-    "Pacer",
-    "frame_bytes",
     "MicrophoneSource",
+    "Pacer",
     "PcmBufferSource",
     "RawPcmSource",
     "WavFileSource",
+    "frame_bytes",
     "read_wav_16k",
 ]
-

@@ -43,7 +43,9 @@ def import_sounddevice() -> ModuleType:
             "(Debian/Ubuntu: apt install libportaudio2, Fedora: dnf install portaudio)"
         ) from exc
     except ImportError as exc:
-        raise AudioError("cannot use the microphone: the sounddevice package is missing (pip install sounddevice)") from exc
+        raise AudioError(
+            "cannot use the microphone: the sounddevice package is missing (pip install sounddevice)"
+        ) from exc
     return sounddevice
 
 

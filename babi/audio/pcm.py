@@ -83,9 +83,7 @@ class RawPcmSource:
         if stat.S_ISFIFO(mode) or stat.S_ISCHR(mode) or stat.S_ISSOCK(mode):
             loop = asyncio.get_running_loop()
             reader = asyncio.StreamReader()
-            self._transport, _ = await loop.connect_read_pipe(
-                lambda: asyncio.StreamReaderProtocol(reader), self.stream
-            )
+            self._transport, _ = await loop.connect_read_pipe(lambda: asyncio.StreamReaderProtocol(reader), self.stream)
             self._reader = reader
         return self
 

@@ -28,7 +28,7 @@ _DTYPES = {1: np.uint8, 2: np.dtype("<i2"), 4: np.dtype("<i4")}
 def _decode(raw: bytes, width: int) -> np.ndarray:
     if width == 3:
         b = np.frombuffer(raw[: len(raw) - len(raw) % 3], dtype=np.uint8).reshape(-1, 3)
-        x = (b[:, 0].astype(np.int32) | (b[:, 1].astype(np.int32) << 8) | (b[:, 2].astype(np.int32) << 16))
+        x = b[:, 0].astype(np.int32) | (b[:, 1].astype(np.int32) << 8) | (b[:, 2].astype(np.int32) << 16)
         x = np.where(x >= 1 << 23, x - (1 << 24), x)
         return x.astype(np.float32) / float(1 << 23)
     dtype = _DTYPES.get(width)

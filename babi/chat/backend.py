@@ -96,7 +96,6 @@ class ChatConfig:
                 raise ConfigError(f"chat.{key} must not be negative, got {getattr(self, key)!r}")
 
 
-
 def trim_history(history: Sequence[Turn], max_turns: int) -> Sequence[Turn]:
     if max_turns <= 0:
         return ()

@@ -17,8 +17,17 @@ from babi.chat.backend import Turn
 from babi.intents import normalize_text
 
 __all__ = [
-    "BuiltinResponder", "Rule", "RuleSkill", "default_rules", "smalltalk_rules", "joke_rules",
-    "clock_rules", "fact_rules", "greeting_rules", "JOKES", "JOKES_ZH",
+    "JOKES",
+    "JOKES_ZH",
+    "BuiltinResponder",
+    "Rule",
+    "RuleSkill",
+    "clock_rules",
+    "default_rules",
+    "fact_rules",
+    "greeting_rules",
+    "joke_rules",
+    "smalltalk_rules",
 ]
 
 JOKES: tuple[str, ...] = (
@@ -37,8 +46,20 @@ JOKES_ZH: tuple[str, ...] = (
     "为什么我跳舞的时候转圈?因为我的轮子最喜欢掌声了!",
 )
 
-_MONTHS = ("January", "February", "March", "April", "May", "June", "July", "August",
-           "September", "October", "November", "December")
+_MONTHS = (
+    "January",
+    "February",
+    "March",
+    "April",
+    "May",
+    "June",
+    "July",
+    "August",
+    "September",
+    "October",
+    "November",
+    "December",
+)
 _DAYS = ("Monday", "Tuesday", "Wednesday", "Thursday", "Friday", "Saturday", "Sunday")
 _DAYS_ZH = "一二三四五六日"
 
@@ -88,14 +109,14 @@ class Rule:
 def smalltalk_rules() -> list[Rule]:
     """The thesis' example small talk (6.2), who BaBi is, and manners."""
     return [
-        Rule([r"\bcan i (?:chat|talk) (?:with|to) you\b", r"\bcan we (?:chat|talk)\b"],
-             ["Of course you can!"]),
+        Rule([r"\bcan i (?:chat|talk) (?:with|to) you\b", r"\bcan we (?:chat|talk)\b"], ["Of course you can!"]),
         Rule([r"我能和你聊天吗", r"能.*聊天吗", r"可以.*聊天吗"], ["当然可以!"]),
-        Rule([r"\bare you happy\b", r"\bhow are you\b", r"\bhow do you feel\b"],
-             ["I am very happy to meet you."]),
+        Rule([r"\bare you happy\b", r"\bhow are you\b", r"\bhow do you feel\b"], ["I am very happy to meet you."]),
         Rule([r"你高兴吗", r"你开心吗", r"你好吗"], ["很高兴见到你。"]),
-        Rule([r"\bwhat(?:'s| is) your name\b", r"\bwho are you\b", r"\bwhat are you\b"],
-             ["I am BaBi, a little robot that lives in a box. Say open and I come out to play!"]),
+        Rule(
+            [r"\bwhat(?:'s| is) your name\b", r"\bwho are you\b", r"\bwhat are you\b"],
+            ["I am BaBi, a little robot that lives in a box. Say open and I come out to play!"],
+        ),
         Rule([r"你叫什么", r"你是谁"], ["我叫波比,是一个住在盒子里的小机器人。"]),
         Rule([r"\bhow old are you\b"], ["I am still a young robot, but I learn something new every day."]),
         Rule([r"\bthank(?:s| you)\b", r"谢谢"], ["You're welcome!"]),
@@ -113,12 +134,20 @@ def joke_rules() -> list[Rule]:
 def clock_rules() -> list[Rule]:
     """The time and the date, from the responder's clock."""
     return [
-        Rule([r"\bwhat time is it\b", r"\bwhat's the time\b", r"\bwhat is the time\b",
-              r"\btell me the time\b"], ["It is {time}."]),
+        Rule(
+            [r"\bwhat time is it\b", r"\bwhat's the time\b", r"\bwhat is the time\b", r"\btell me the time\b"],
+            ["It is {time}."],
+        ),
         Rule([r"几点", r"什么时间"], ["现在是{hour24}点{minute}分。"]),
-        Rule([r"\bwhat day is (?:it|today)\b", r"\bwhat(?:'s| is) (?:the|today's) date\b",
-              r"\bwhat is today\b", r"\bwhich day\b"],
-             ["Today is {weekday}, {month} {day}, {year}."]),
+        Rule(
+            [
+                r"\bwhat day is (?:it|today)\b",
+                r"\bwhat(?:'s| is) (?:the|today's) date\b",
+                r"\bwhat is today\b",
+                r"\bwhich day\b",
+            ],
+            ["Today is {weekday}, {month} {day}, {year}."],
+        ),
         Rule([r"几号", r"星期几", r"什么日子"], ["今天是{year}年{month_num}月{day}日,星期{weekday_zh}。"]),
     ]
 
@@ -126,19 +155,30 @@ def clock_rules() -> list[Rule]:
 def fact_rules() -> list[Rule]:
     """A few facts (thesis 6.2 asks about Newton's first law and cooking)."""
     return [
-        Rule([r"\bnewton'?s first law\b", r"\bfirst law of motion\b", r"\blaw of inertia\b"],
-             ["Newton's first law says that a thing keeps still, or keeps moving in a straight "
-              "line at the same speed, until a force pushes or pulls it."]),
-        Rule([r"牛顿第一定律", r"惯性定律"],
-             ["牛顿第一定律说:任何物体在不受外力时,总保持静止或匀速直线运动的状态。"]),
-        Rule([r"\bwhy is the sky blue\b"],
-             ["Sunlight bumps into the air, and blue light gets scattered the most, "
-              "so blue comes at us from all over the sky."]),
-        Rule([r"\bhow (?:far|far away) is the moon\b"],
-             ["The Moon is about three hundred and eighty-four thousand kilometres away."]),
+        Rule(
+            [r"\bnewton'?s first law\b", r"\bfirst law of motion\b", r"\blaw of inertia\b"],
+            [
+                "Newton's first law says that a thing keeps still, or keeps moving in a straight "
+                "line at the same speed, until a force pushes or pulls it."
+            ],
+        ),
+        Rule([r"牛顿第一定律", r"惯性定律"], ["牛顿第一定律说:任何物体在不受外力时,总保持静止或匀速直线运动的状态。"]),
+        Rule(
+            [r"\bwhy is the sky blue\b"],
+            [
+                "Sunlight bumps into the air, and blue light gets scattered the most, "
+                "so blue comes at us from all over the sky."
+            ],
+        ),
+        Rule(
+            [r"\bhow (?:far|far away) is the moon\b"],
+            ["The Moon is about three hundred and eighty-four thousand kilometres away."],
+        ),
         Rule([r"\bhow many legs (?:does|do) (?:a )?spiders? have\b"], ["A spider has eight legs."]),
-        Rule([r"\bhow (?:do (?:i|you)|to) cook\b", r"\brecipe\b"],
-             ["I can't cook, I only have wheels! Ask a grown-up to find a recipe with you."]),
+        Rule(
+            [r"\bhow (?:do (?:i|you)|to) cook\b", r"\brecipe\b"],
+            ["I can't cook, I only have wheels! Ask a grown-up to find a recipe with you."],
+        ),
         Rule([r"怎么做", r"菜谱"], ["我不会做饭,我只有轮子!请大人和你一起找一份菜谱吧。"]),
     ]
 
@@ -146,8 +186,10 @@ def fact_rules() -> list[Rule]:
 def greeting_rules() -> list[Rule]:
     """Last, so that "hello, what time is it" tells the time."""
     return [
-        Rule([r"^(?:hi|hello|hey|good (?:morning|afternoon|evening))\b", r"^你好", r"^嗨"],
-             ["Hello! It is nice to see you.", "Hi there! Do you want me to sing or dance?"]),
+        Rule(
+            [r"^(?:hi|hello|hey|good (?:morning|afternoon|evening))\b", r"^你好", r"^嗨"],
+            ["Hello! It is nice to see you.", "Hi there! Do you want me to sing or dance?"],
+        ),
     ]
 
 

@@ -50,13 +50,15 @@ class FallbackChat:
         try:
             async with asyncio.timeout(self.timeout_s):
                 answer = await self.primary.reply(text, history)
-        except Exception as exc:  # noqa: BLE001 - any failure of the primary means: fall back
+        except Exception as exc:
             self._failed(exc, loop.time())
             return await self.fallback.reply(text, history)
         if self.failing:
             log.warning(
                 "chat backend %s recovered after %d request(s) answered by %s",
-                self.primary.name, self.failures, self.fallback.name,
+                self.primary.name,
+                self.failures,
+                self.fallback.name,
             )
             self.failing = False
             self.failures = 0
@@ -74,7 +76,10 @@ class FallbackChat:
             self.failing = True
             log.warning(
                 "chat backend %s failed (%s); %s answers until it recovers (retry every %g s)",
-                self.primary.name, reason, self.fallback.name, self.retry_s,
+                self.primary.name,
+                reason,
+                self.fallback.name,
+                self.retry_s,
             )
         else:
             log.debug("chat backend %s still failing: %s", self.primary.name, reason)

@@ -68,7 +68,9 @@ class HttpChat:
         messages = chat_messages(self.persona, history, text, self.history_turns)
         try:
             response = await self._client.post(
-                self.url, json=self._body(messages), headers=self._headers(),
+                self.url,
+                json=self._body(messages),
+                headers=self._headers(),
                 timeout=self.timeout_s,
             )
         except httpx.TimeoutException:
@@ -76,9 +78,7 @@ class HttpChat:
         except httpx.HTTPError as exc:
             raise ChatError(f"cannot reach {self.name} at {self.url}: {type(exc).__name__}: {exc}") from None
         if response.status_code != 200:
-            raise ChatError(
-                f"{self.name} at {self.url} answered HTTP {response.status_code}: {response.text[:200]!r}"
-            )
+            raise ChatError(f"{self.name} at {self.url} answered HTTP {response.status_code}: {response.text[:200]!r}")
         try:
             data = response.json()
         except (json.JSONDecodeError, UnicodeDecodeError):

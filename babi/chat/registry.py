@@ -30,8 +30,7 @@ def _http_kwargs(config: ChatConfig, client: httpx.AsyncClient | None) -> dict[s
 
 
 def _openai(config: ChatConfig, client: httpx.AsyncClient | None) -> ChatBackend:
-    return OpenAIChat(config.base_url, config.model, api_key_env=config.api_key_env,
-                      **_http_kwargs(config, client))  # type: ignore[arg-type]
+    return OpenAIChat(config.base_url, config.model, api_key_env=config.api_key_env, **_http_kwargs(config, client))  # type: ignore[arg-type]
 
 
 def _ollama(config: ChatConfig, client: httpx.AsyncClient | None) -> ChatBackend:

@@ -20,8 +20,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     run.add_argument("--config", type=Path, help="config file (default: embedded defaults; see config.toml)")
     run.add_argument("--socket", help="control socket path (default: $BABI_SOCKET, the runtime dir)")
     run.add_argument("--port", help="serial port of the body; sets transport.kind = serial")
-    run.add_argument("--emulator-log", type=Path, metavar="FILE",
-                     help="write the in-process emulator's frame log (JSON lines) to FILE")
+    run.add_argument(
+        "--emulator-log",
+        type=Path,
+        metavar="FILE",
+        help="write the in-process emulator's frame log (JSON lines) to FILE",
+    )
     run.set_defaults(func=_run)
 
     say = subparsers.add_parser("say", help="tell the running daemon an utterance and print BaBi's reply")
@@ -57,8 +61,9 @@ def _run(args: argparse.Namespace) -> int:
     level = getattr(logging, config.daemon.log_level.upper())
     logging.getLogger().setLevel(min(level, logging.getLogger().level or level))
     if args.port:
-        transport = dataclasses.replace(config.transport, kind="serial",
-                                        serial=dataclasses.replace(config.transport.serial, port=args.port))
+        transport = dataclasses.replace(
+            config.transport, kind="serial", serial=dataclasses.replace(config.transport.serial, port=args.port)
+        )
         config = dataclasses.replace(config, transport=transport)
     daemon = Daemon(config, socket=socket_path(config, args.socket), emulator_log=args.emulator_log)
     asyncio.run(daemon.run())

@@ -55,7 +55,9 @@ async def _talk(socket: Path, utterances: list[str], daemon: subprocess.Popen[st
     deadline = time.monotonic() + 30
     while True:
         if daemon.poll() is not None:
-            raise BabiError(f"the daemon exited with {daemon.returncode}: {daemon.stderr.read() if daemon.stderr else ''}")
+            raise BabiError(
+                f"the daemon exited with {daemon.returncode}: {daemon.stderr.read() if daemon.stderr else ''}"
+            )
         if socket.exists():
             status = await request(socket, {"type": "status"}, timeout=5)
             if status.get("ok") and status["body"]["link"]["state"] == "connected":
@@ -63,8 +65,10 @@ async def _talk(socket: Path, utterances: list[str], daemon: subprocess.Popen[st
         if time.monotonic() > deadline:
             raise BabiError("the daemon did not get ready within 30 s")
         await asyncio.sleep(0.1)
-    print(f"daemon ready: body {status['body']['link']['transport']}, speech {status['speech']['engine']}, "
-          f"chat {status['chat']['backend']}")
+    print(
+        f"daemon ready: body {status['body']['link']['transport']}, speech {status['speech']['engine']}, "
+        f"chat {status['chat']['backend']}"
+    )
     for text in utterances:
         print(f"$ babi say {text}")
         reply = await request(socket, {"type": "say", "text": text})
@@ -75,9 +79,11 @@ async def _talk(socket: Path, utterances: list[str], daemon: subprocess.Popen[st
         if reply.get("motion"):
             motion = await _wait_motion(socket)
             body = motion["body"].get("emulator", {})
-            print(f"  motion {reply['motion']} done: height {body.get('height_mm', 0):.0f} mm, "
-                  f"upper joint {body.get('upper_joint_deg', 0):.0f} deg, lower joint {body.get('lower_joint_deg', 0):.0f} deg, "
-                  f"at x={body.get('x_m', 0):.3f} m y={body.get('y_m', 0):.3f} m")
+            print(
+                f"  motion {reply['motion']} done: height {body.get('height_mm', 0):.0f} mm, "
+                f"upper joint {body.get('upper_joint_deg', 0):.0f} deg, lower joint {body.get('lower_joint_deg', 0):.0f} deg, "
+                f"at x={body.get('x_m', 0):.3f} m y={body.get('y_m', 0):.3f} m"
+            )
     return 0
 
 

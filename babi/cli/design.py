@@ -18,7 +18,9 @@ from babi.motions import Motion
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     parser = subparsers.add_parser("design", help="named face and motion designs (emotions)")
-    parser.add_argument("--store", metavar="DIR", help="design store directory (default: $BABI_DESIGN_DIR or the user data dir)")
+    parser.add_argument(
+        "--store", metavar="DIR", help="design store directory (default: $BABI_DESIGN_DIR or the user data dir)"
+    )
     sub = parser.add_subparsers(dest="design_command", metavar="ACTION", required=True)
 
     p = sub.add_parser("list", help="list saved and shipped designs")
@@ -59,7 +61,7 @@ def cmd_list(args: argparse.Namespace) -> int:
     for name in names:
         design = store.load(name)
         where = "shipped" if store.is_shipped(name) else "saved"
-        print(f"{name:16s} {str(design.genes):24s} {where:8s} {design.description}")
+        print(f"{name:16s} {design.genes!s:24s} {where:8s} {design.description}")
     return 0
 
 
@@ -87,8 +89,11 @@ def cmd_show(args: argparse.Namespace) -> int:
         print(f"  p{i:<2d} {spec.key:12s} {value:2d}   {spec.meaning}")
     motion = design.motion()
     timeline = motion.timeline()
-    print(f"  motion: {motion.duration_ms} ms, {len(timeline)} code changes: "
-          + " ".join(f"{t}:{code}" for t, code in timeline[:8]) + (" ..." if len(timeline) > 8 else ""))
+    print(
+        f"  motion: {motion.duration_ms} ms, {len(timeline)} code changes: "
+        + " ".join(f"{t}:{code}" for t, code in timeline[:8])
+        + (" ..." if len(timeline) > 8 else "")
+    )
     if args.svg:
         _write(Path(args.svg), design.face_svg(args.frame))
         print(f"  face (frame {args.frame}) -> {args.svg}")

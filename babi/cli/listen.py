@@ -73,8 +73,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--socket", help="control socket of the daemon (default: $BABI_SOCKET, the runtime dir)")
     p.add_argument("--mode", choices=[m.value for m in AsrMode], default=AsrMode.BOTH.value)
     p.add_argument("--commands", help="comma-separated command phrases (default: the built-in list)")
-    p.add_argument("--early-commit-ms", type=int, default=AsrConfig().early_commit_ms,
-                   help="stability of a command partial before early commit; 0 = off")
+    p.add_argument(
+        "--early-commit-ms",
+        type=int,
+        default=AsrConfig().early_commit_ms,
+        help="stability of a command partial before early commit; 0 = off",
+    )
     p.add_argument("--early-commit-silence-ms", type=int, default=AsrConfig().early_commit_silence_ms)
     p.add_argument("--end-silence-ms", type=int, default=VadConfig().end_silence_ms)
     p.add_argument("--aggressiveness", type=int, default=VadConfig().aggressiveness, choices=range(4))
@@ -115,7 +119,15 @@ def _run(args: argparse.Namespace) -> int:
     commands = [c.strip() for c in args.commands.split(",")] if args.commands else list(DEFAULT_COMMANDS)
     source, paced = _source(args, vad.frame_ms)
     asyncio.run(
-        listen(source, standalone_handler(paced=paced), vad=vad, asr=asr, commands=commands, out=sys.stdout, as_json=args.json)
+        listen(
+            source,
+            standalone_handler(paced=paced),
+            vad=vad,
+            asr=asr,
+            commands=commands,
+            out=sys.stdout,
+            as_json=args.json,
+        )
     )
     return 0
 
@@ -126,8 +138,10 @@ def _through_daemon(args: argparse.Namespace) -> int:
     from babi.config import load_config, socket_path
 
     if args.mic:
-        raise BabiError("the daemon listens to its microphone itself (voice.input = \"mic\"); "
-                        "use `babi listen --mic --standalone` to try a microphone here")
+        raise BabiError(
+            'the daemon listens to its microphone itself (voice.input = "mic"); '
+            "use `babi listen --mic --standalone` to try a microphone here"
+        )
     if not args.file or args.file == "-":
         raise BabiError("give a WAV file (stdin audio works with --standalone)")
     path = Path(args.file).resolve()
@@ -138,9 +152,13 @@ def _through_daemon(args: argparse.Namespace) -> int:
             seconds = w.getnframes() / w.getframerate()
     except (wave.Error, EOFError) as exc:
         raise BabiError(f"{path} is not a WAV file: {exc}") from None
-    reply = asyncio.run(request(socket_path(load_config(None), args.socket),
-                                {"type": "listen", "path": str(path), "realtime": not args.fast},
-                                timeout=seconds * 1.5 + 30))
+    reply = asyncio.run(
+        request(
+            socket_path(load_config(None), args.socket),
+            {"type": "listen", "path": str(path), "realtime": not args.fast},
+            timeout=seconds * 1.5 + 30,
+        )
+    )
     if not reply.get("ok"):
         raise BabiError(str(reply.get("error")))
     for item in reply["utterances"]:
@@ -150,7 +168,9 @@ def _through_daemon(args: argparse.Namespace) -> int:
             extra = item.get("extra", {})
             timings = extra.get("timings_ms") or {}
             when = "  ".join(f"{k} +{v:.0f} ms" for k, v in timings.items() if v is not None)
-            print(f"[{item['speech_start_s']:7.2f} - {item['speech_end_s']:7.2f} s] {item['text']!r} -> "
-                  f"{extra.get('intent')}: {extra.get('reply')!r}"
-                  f"{'  motion ' + extra['motion'] if extra.get('motion') else ''}{'  ' + when if when else ''}")
+            print(
+                f"[{item['speech_start_s']:7.2f} - {item['speech_end_s']:7.2f} s] {item['text']!r} -> "
+                f"{extra.get('intent')}: {extra.get('reply')!r}"
+                f"{'  motion ' + extra['motion'] if extra.get('motion') else ''}{'  ' + when if when else ''}"
+            )
     return 0

@@ -24,15 +24,24 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     motion = subparsers.add_parser("motion", help="play a motion (open, close, dance, ...) on the body")
     motion.add_argument("name", nargs="?", help="motion name; omit with --list")
     motion.add_argument("--list", action="store_true", help="list the motions and exit")
-    motion.add_argument("--motions", action="append", default=[], metavar="FILE", help="extra motion file (TOML); repeatable")
-    motion.add_argument("--keepalive", type=float, default=SchedulerConfig().keepalive_s, metavar="S",
-                        help="re-send the held code every S seconds during long holds (0: off)")
+    motion.add_argument(
+        "--motions", action="append", default=[], metavar="FILE", help="extra motion file (TOML); repeatable"
+    )
+    motion.add_argument(
+        "--keepalive",
+        type=float,
+        default=SchedulerConfig().keepalive_s,
+        metavar="S",
+        help="re-send the held code every S seconds during long holds (0: off)",
+    )
     _transport_args(motion)
     motion.set_defaults(func=_motion)
 
 
 def _transport_args(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--port", help="serial port of the chip (or the emulator's pty); default: the in-process emulator")
+    parser.add_argument(
+        "--port", help="serial port of the chip (or the emulator's pty); default: the in-process emulator"
+    )
     parser.add_argument("--baud", type=int, default=SerialConfig("").baudrate, help="baud rate (default 9600)")
 
 

@@ -174,9 +174,7 @@ class CaseBase(Sequence[Case]):
         return cls.from_json(text, source=str(p), dimensions=dimensions, path=p)
 
     @classmethod
-    def from_json(
-        cls, text: str, *, source: str, dimensions: int = 10, path: str | Path | None = None
-    ) -> CaseBase:
+    def from_json(cls, text: str, *, source: str, dimensions: int = 10, path: str | Path | None = None) -> CaseBase:
         data = read_document(text, source=source, schema=SCHEMA, version=SCHEMA_VERSION, kind="case base")
         dims = data.get("dimensions")
         if dims != dimensions:

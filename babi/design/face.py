@@ -124,9 +124,7 @@ def _eye(face: FaceParams, side: int) -> str:
     ry = 1.5 + (EYE_RY_MAX - 1.5) * face.eye_open / GENE_MAX
     tilt = (face.eye_tilt - NEUTRAL) * 4.0 * -side
     pupil_r = min(8.0, ry * 0.75)
-    pupil = (
-        f'<circle cx="{cx:.2f}" cy="{EYE_Y:.2f}" r="{pupil_r:.2f}" fill="{PUPIL}"/>' if ry > 3.0 else ""
-    )
+    pupil = f'<circle cx="{cx:.2f}" cy="{EYE_Y:.2f}" r="{pupil_r:.2f}" fill="{PUPIL}"/>' if ry > 3.0 else ""
     return (
         f'<g transform="rotate({tilt:.2f} {cx:.2f} {EYE_Y:.2f})">'
         f'<ellipse cx="{cx:.2f}" cy="{EYE_Y:.2f}" rx="{EYE_RX:.2f}" ry="{ry:.2f}" fill="{FEATURE}"/>'

@@ -21,9 +21,9 @@ from typing import Any
 import platformdirs
 
 from babi.design.atomic_file import write_atomic
+from babi.design.document import read_document
 from babi.design.face import Frame, face_svg, talking_svg
 from babi.design.genes import Genes, motion_from_genes
-from babi.design.document import read_document
 from babi.errors import DesignError
 from babi.motions import Motion, normalize_name
 
@@ -58,7 +58,9 @@ class Design:
         return talking_svg(self.genes)
 
     def motion(self) -> Motion:
-        return motion_from_genes(self.genes, self.name, description=self.description or f"designed motion for {self.name}")
+        return motion_from_genes(
+            self.genes, self.name, description=self.description or f"designed motion for {self.name}"
+        )
 
     def as_dict(self) -> dict[str, Any]:
         return {

@@ -101,13 +101,10 @@ class Motion:
         return MotorCode(tuple(drives))  # type: ignore[arg-type]
 
     @classmethod
-    def from_codes(
-        cls, name: str, steps: Iterable[tuple[MotorCode | str, int]], *, description: str = ""
-    ) -> Motion:
+    def from_codes(cls, name: str, steps: Iterable[tuple[MotorCode | str, int]], *, description: str = "") -> Motion:
         """A one-track motion of whole codes, for code that builds motions (the design tool)."""
         built = tuple(
-            Step(code if isinstance(code, MotorCode) else MotorCode.parse(code), int(ms))
-            for code, ms in steps
+            Step(code if isinstance(code, MotorCode) else MotorCode.parse(code), int(ms)) for code, ms in steps
         )
         track = Track(name="body", motors=frozenset(MOTORS), steps=built)
         return cls(name=name, tracks=(track,), description=description)
@@ -193,14 +190,10 @@ def parse_motions(text: str, *, source: str, base_dir: Path | None = None) -> li
     table = data.get("motions", {})
     if not isinstance(table, dict):
         raise MotionLoadError(f"{source}: 'motions' must be a table of motions")
-    return [
-        parse_motion(name, body, source=source, base_dir=base_dir) for name, body in table.items()
-    ]
+    return [parse_motion(name, body, source=source, base_dir=base_dir) for name, body in table.items()]
 
 
-def parse_motion(
-    name: str, body: Any, *, source: str = "<code>", base_dir: Path | None = None
-) -> Motion:
+def parse_motion(name: str, body: Any, *, source: str = "<code>", base_dir: Path | None = None) -> Motion:
     where = f"{source}: motion {name!r}"
     if not isinstance(body, dict):
         raise MotionLoadError(f"{where}: must be a table with 'tracks'")
@@ -210,10 +203,10 @@ def parse_motion(
         raise MotionLoadError(f"{where}: field 'description' must be a string")
     raw_tracks = body.get("tracks")
     if not isinstance(raw_tracks, list) or not raw_tracks:
-        raise MotionLoadError(f"{where}: field 'tracks' must be a non-empty array of tables ([[motions.{name}.tracks]])")
-    tracks = tuple(
-        _parse_track(index, raw, where=where, base_dir=base_dir) for index, raw in enumerate(raw_tracks)
-    )
+        raise MotionLoadError(
+            f"{where}: field 'tracks' must be a non-empty array of tables ([[motions.{name}.tracks]])"
+        )
+    tracks = tuple(_parse_track(index, raw, where=where, base_dir=base_dir) for index, raw in enumerate(raw_tracks))
     claimed: dict[Motor, str] = {}
     for track in tracks:
         for motor in sorted(track.motors):
@@ -287,7 +280,7 @@ def _parse_track(index: int, raw: Any, *, where: str, base_dir: Path | None) -> 
 
 def _parse_step(raw: Any, *, label: str) -> tuple[Step, set[Motor]]:
     if not isinstance(raw, dict):
-        raise MotionLoadError(f"{label}: must be a table like {{ code = \"00002+\", ms = 300 }}")
+        raise MotionLoadError(f'{label}: must be a table like {{ code = "00002+", ms = 300 }}')
     _no_unknown(raw, STEP_FIELDS, label)
     ms = raw.get("ms")
     if isinstance(ms, bool) or not isinstance(ms, int):
@@ -297,7 +290,9 @@ def _parse_step(raw: Any, *, label: str) -> tuple[Step, set[Motor]]:
     named = [m for m in MOTORS if m.key in raw]
     if "code" in raw:
         if named:
-            raise MotionLoadError(f"{label}: field 'code' cannot be combined with motor fields ({', '.join(m.key for m in named)})")
+            raise MotionLoadError(
+                f"{label}: field 'code' cannot be combined with motor fields ({', '.join(m.key for m in named)})"
+            )
         if not isinstance(raw["code"], str):
             raise MotionLoadError(f"{label}: field 'code' must be a string like \"00002+\"")
         try:

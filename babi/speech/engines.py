@@ -78,8 +78,7 @@ def create_player(config: AudioConfig | None = None) -> AudioPlayer:
     raise ConfigError(f"audio.player {config.player!r} is not one of {', '.join(PLAYERS)}")
 
 
-def create_speaker(config: SpeechConfig | None = None, *,
-                   on_event: SpeechEventCallback | None = None) -> SpeakerBase:
+def create_speaker(config: SpeechConfig | None = None, *, on_event: SpeechEventCallback | None = None) -> SpeakerBase:
     """Build (not start) the configured speaker."""
     config = config or SpeechConfig()
     if config.engine == "pyttsx3":
@@ -89,14 +88,18 @@ def create_speaker(config: SpeechConfig | None = None, *,
         if output not in ("engine", "player"):
             raise ConfigError(f"speech.output {config.output!r} is not one of auto, engine, player")
         return Pyttsx3Speaker(
-            driver=config.driver or None, voice=config.voice or None, rate_wpm=config.rate_wpm,
-            volume=config.volume, on_event=on_event,
+            driver=config.driver or None,
+            voice=config.voice or None,
+            rate_wpm=config.rate_wpm,
+            volume=config.volume,
+            on_event=on_event,
             player=SubprocessPlayer(config.player_command) if output == "player" else None,
         )
     if config.engine == "wavfile":
         directory = Path(config.wav_dir) if config.wav_dir else Path(tempfile.gettempdir()) / "babi-speech"
-        return WavFileSpeaker(directory, voice=config.voice or "en", rate_wpm=config.rate_wpm,
-                              realtime=config.realtime, on_event=on_event)
+        return WavFileSpeaker(
+            directory, voice=config.voice or "en", rate_wpm=config.rate_wpm, realtime=config.realtime, on_event=on_event
+        )
     if config.engine == "null":
         return NullSpeaker(realtime=config.realtime, wpm=config.rate_wpm, on_event=on_event)
     raise ConfigError(f"speech.engine {config.engine!r} is not one of {', '.join(SPEAKER_ENGINES)}")

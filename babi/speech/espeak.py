@@ -37,13 +37,13 @@ def fix_wav_header(data: bytes) -> bytes:
     pos = 12
     channels = rate = width = 0
     while pos + 8 <= len(data):
-        chunk, size = data[pos:pos + 4], int.from_bytes(data[pos + 4:pos + 8], "little")
+        chunk, size = data[pos : pos + 4], int.from_bytes(data[pos + 4 : pos + 8], "little")
         if chunk == b"fmt ":
-            channels = int.from_bytes(data[pos + 10:pos + 12], "little")
-            rate = int.from_bytes(data[pos + 12:pos + 16], "little")
-            width = int.from_bytes(data[pos + 22:pos + 24], "little") // 8
+            channels = int.from_bytes(data[pos + 10 : pos + 12], "little")
+            rate = int.from_bytes(data[pos + 12 : pos + 16], "little")
+            width = int.from_bytes(data[pos + 22 : pos + 24], "little") // 8
         elif chunk == b"data":
-            pcm = data[pos + 8:]
+            pcm = data[pos + 8 :]
             break
         pos += 8 + size
     else:
@@ -60,16 +60,23 @@ def fix_wav_header(data: bytes) -> bytes:
     return out.getvalue()
 
 
-async def espeak_wav(text: str, *, voice: str = "en", rate_wpm: int = 170,
-                     executable: str = "espeak-ng") -> bytes:
+async def espeak_wav(text: str, *, voice: str = "en", rate_wpm: int = 170, executable: str = "espeak-ng") -> bytes:
     """WAV bytes of `text`; cancelling kills espeak-ng. The text goes in on stdin, so a
     leading dash or a quote cannot be taken for an option."""
     exe = shutil.which(executable)
     if exe is None:
         raise SpeechError(f"{executable} not found on PATH (install the espeak-ng package)")
     proc = await asyncio.create_subprocess_exec(
-        exe, "--stdout", "--stdin", "-v", voice, "-s", str(rate_wpm),
-        stdin=asyncio.subprocess.PIPE, stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE,
+        exe,
+        "--stdout",
+        "--stdin",
+        "-v",
+        voice,
+        "-s",
+        str(rate_wpm),
+        stdin=asyncio.subprocess.PIPE,
+        stdout=asyncio.subprocess.PIPE,
+        stderr=asyncio.subprocess.PIPE,
     )
     try:
         out, err = await proc.communicate(text.encode("utf-8"))
@@ -98,9 +105,16 @@ class WavFileSpeaker(SpeakerBase):
 
     name = "wavfile"
 
-    def __init__(self, directory: str | Path, *, voice: str = "en", rate_wpm: int = 170,
-                 realtime: bool = False, executable: str = "espeak-ng",
-                 on_event: SpeechEventCallback | None = None) -> None:
+    def __init__(
+        self,
+        directory: str | Path,
+        *,
+        voice: str = "en",
+        rate_wpm: int = 170,
+        realtime: bool = False,
+        executable: str = "espeak-ng",
+        on_event: SpeechEventCallback | None = None,
+    ) -> None:
         super().__init__(on_event=on_event)
         self.directory = Path(directory)
         self.voice = voice

@@ -90,12 +90,18 @@ class SubprocessPlayer:
             return
         exe = shutil.which(self.command[0])
         if exe is None:
-            self._error("no-command", f"audio player {self.command[0]!r} not found on PATH; "
-                        "motion audio is off (install alsa-utils for aplay)")
+            self._error(
+                "no-command",
+                f"audio player {self.command[0]!r} not found on PATH; "
+                "motion audio is off (install alsa-utils for aplay)",
+            )
             return
         proc = await asyncio.create_subprocess_exec(
-            exe, *self.command[1:], str(path),
-            stdin=asyncio.subprocess.DEVNULL, stdout=asyncio.subprocess.DEVNULL,
+            exe,
+            *self.command[1:],
+            str(path),
+            stdin=asyncio.subprocess.DEVNULL,
+            stdout=asyncio.subprocess.DEVNULL,
             stderr=asyncio.subprocess.PIPE,
         )
         self._procs.add(proc)

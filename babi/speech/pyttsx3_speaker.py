@@ -63,10 +63,18 @@ class Pyttsx3Speaker(SpeakerBase):
     name = "pyttsx3"
     _running: ClassVar[Pyttsx3Speaker | None] = None
 
-    def __init__(self, *, driver: str | None = None, voice: str | None = None,
-                 rate_wpm: int | None = None, volume: float | None = None,
-                 player: AudioPlayer | None = None, keep_time: bool = True,
-                 max_utterance_s: float = 60.0, on_event: SpeechEventCallback | None = None) -> None:
+    def __init__(
+        self,
+        *,
+        driver: str | None = None,
+        voice: str | None = None,
+        rate_wpm: int | None = None,
+        volume: float | None = None,
+        player: AudioPlayer | None = None,
+        keep_time: bool = True,
+        max_utterance_s: float = 60.0,
+        on_event: SpeechEventCallback | None = None,
+    ) -> None:
         super().__init__(on_event=on_event)
         self.driver = driver
         self.voice = voice
@@ -169,11 +177,13 @@ class Pyttsx3Speaker(SpeakerBase):
             if self.volume is not None:
                 engine.setProperty("volume", self.volume)
             token = engine.connect("finished-utterance", self._on_finished)
-        except Exception as exc:  # noqa: BLE001 - any init failure means: no voice
-            ready.set_exception(SpeechError(
-                f"pyttsx3 could not start (driver {self.driver or 'default'}): "
-                f"{type(exc).__name__}: {exc}; is espeak-ng (libespeak-ng1) installed?"
-            ))
+        except Exception as exc:
+            ready.set_exception(
+                SpeechError(
+                    f"pyttsx3 could not start (driver {self.driver or 'default'}): "
+                    f"{type(exc).__name__}: {exc}; is espeak-ng (libespeak-ng1) installed?"
+                )
+            )
             return
         self._engine = engine
         ready.set_result(None)
@@ -205,9 +215,10 @@ class Pyttsx3Speaker(SpeakerBase):
                 raise SpeechError(f"pyttsx3 did not finish {text[:40]!r} within {limit:.0f} s")
             if path is not None and not path.is_file():
                 raise SpeechError(f"pyttsx3 wrote no audio for {text[:40]!r}")
-        except Exception as exc:  # noqa: BLE001 - reported to the waiting speak()
-            done.set_exception(exc if isinstance(exc, SpeechError) else
-                               SpeechError(f"pyttsx3 failed: {type(exc).__name__}: {exc}"))
+        except Exception as exc:
+            done.set_exception(
+                exc if isinstance(exc, SpeechError) else SpeechError(f"pyttsx3 failed: {type(exc).__name__}: {exc}")
+            )
             return
         done.set_result(None)
 

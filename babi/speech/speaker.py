@@ -135,8 +135,9 @@ class NullSpeaker(SpeakerBase):
 
     name = "null"
 
-    def __init__(self, *, realtime: bool = True, wpm: float = 170.0,
-                 on_event: SpeechEventCallback | None = None) -> None:
+    def __init__(
+        self, *, realtime: bool = True, wpm: float = 170.0, on_event: SpeechEventCallback | None = None
+    ) -> None:
         super().__init__(on_event=on_event)
         self.realtime = realtime
         self.wpm = wpm

@@ -67,11 +67,17 @@ class BleModule:
 
 MODULES: dict[str, BleModule] = {
     "hm10": BleModule(
-        "hm10", HM10_SERVICE_UUID, HM10_CHARACTERISTIC_UUID, HM10_CHARACTERISTIC_UUID,
+        "hm10",
+        HM10_SERVICE_UUID,
+        HM10_CHARACTERISTIC_UUID,
+        HM10_CHARACTERISTIC_UUID,
         "HM-10 / CC2541 / JDY-08 style, service FFE0, characteristic FFE1",
     ),
     "nus": BleModule(
-        "nus", NUS_SERVICE_UUID, NUS_RX_UUID, NUS_TX_UUID,
+        "nus",
+        NUS_SERVICE_UUID,
+        NUS_RX_UUID,
+        NUS_TX_UUID,
         "Nordic UART Service (nRF51/52, ESP32 sketches), RX 6E400002, TX 6E400003",
     ),
 }
@@ -142,7 +148,9 @@ class BleConfig:
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
                 raise ConfigError(f"{CONFIG_SECTION}.{key} = {value!r} must be a positive number of seconds")
         if not isinstance(self.write_with_response, bool):
-            raise ConfigError(f"{CONFIG_SECTION}.write_with_response = {self.write_with_response!r} must be true or false")
+            raise ConfigError(
+                f"{CONFIG_SECTION}.write_with_response = {self.write_with_response!r} must be true or false"
+            )
         object.__setattr__(self, "address", address or None)
         object.__setattr__(self, "name", name or None)
         if self.characteristic is not None:
@@ -169,7 +177,6 @@ class BleConfig:
         return {"adapter": self.adapter} if self.adapter else {}
 
 
-
 def ble_config(section: Any) -> BleConfig:
     """The `BleConfig` for the config loader's ``[transport.ble]`` section.
 
@@ -191,15 +198,12 @@ def ble_config(section: Any) -> BleConfig:
         values[f.name] = value
     return BleConfig(**values)
 
+
 # --- turning the OS's failures into instructions ----------------------------------------
 
-_GROUP_FIX = (
-    "add your user to the 'bluetooth' group (sudo usermod -aG bluetooth $USER), then log out and in again"
-)
+_GROUP_FIX = "add your user to the 'bluetooth' group (sudo usermod -aG bluetooth $USER), then log out and in again"
 _POWER_FIX = "power the adapter on with `bluetoothctl power on` (if it stays off: `rfkill unblock bluetooth`)"
-_BLUETOOTHD_FIX = (
-    "start it with `sudo systemctl start bluetooth` (on Debian/Raspberry Pi OS install it with `sudo apt install bluez`)"
-)
+_BLUETOOTHD_FIX = "start it with `sudo systemctl start bluetooth` (on Debian/Raspberry Pi OS install it with `sudo apt install bluez`)"
 
 
 def _system_bus_path() -> str:
@@ -219,8 +223,10 @@ def bluetooth_error(exc: BaseException, *, doing: str) -> TransportError:
         if reason is BleakBluetoothNotAvailableReason.POWERED_OFF:
             what = f"the Bluetooth adapter is powered off; {_POWER_FIX}"
         elif reason is BleakBluetoothNotAvailableReason.NO_BLUETOOTH:
-            what = ("this machine has no Bluetooth adapter; plug in a Bluetooth 4.0+ (BLE) adapter "
-                    "and check that `bluetoothctl list` shows it")
+            what = (
+                "this machine has no Bluetooth adapter; plug in a Bluetooth 4.0+ (BLE) adapter "
+                "and check that `bluetoothctl list` shows it"
+            )
         elif reason is BleakBluetoothNotAvailableReason.NO_BLE_CENTRAL_ROLE:
             what = "the Bluetooth adapter cannot scan or connect to BLE devices; use a Bluetooth 4.0+ (BLE) adapter"
         elif reason in (
@@ -242,14 +248,18 @@ def bluetooth_error(exc: BaseException, *, doing: str) -> TransportError:
         else:
             what = f"BlueZ refused: {exc}"
     elif isinstance(exc, BleakDeviceNotFoundError):
-        what = (f"BlueZ does not know device {exc.identifier}; make sure it is powered and in range "
-                f"and check {CONFIG_SECTION}.address with `babi scan`")
+        what = (
+            f"BlueZ does not know device {exc.identifier}; make sure it is powered and in range "
+            f"and check {CONFIG_SECTION}.address with `babi scan`"
+        )
     elif isinstance(exc, PermissionError):
         what = f"permission denied ({exc}); {_GROUP_FIX}"
     elif isinstance(exc, (FileNotFoundError, ConnectionRefusedError)):
-        what = (f"cannot reach the system D-Bus at {_system_bus_path()} ({exc.strerror or exc}); "
-                f"BLE on Linux needs D-Bus and bluetoothd: start them with `sudo systemctl start dbus bluetooth` "
-                f"(in a container, mount the host's /run/dbus)")
+        what = (
+            f"cannot reach the system D-Bus at {_system_bus_path()} ({exc.strerror or exc}); "
+            f"BLE on Linux needs D-Bus and bluetoothd: start them with `sudo systemctl start dbus bluetooth` "
+            f"(in a container, mount the host's /run/dbus)"
+        )
     elif isinstance(exc, TimeoutError):
         what = "timed out"
     elif isinstance(exc, OSError):
@@ -260,6 +270,7 @@ def bluetooth_error(exc: BaseException, *, doing: str) -> TransportError:
 
 
 # --- finding devices -------------------------------------------------------------------
+
 
 @dataclass(frozen=True, slots=True)
 class ScanResult:
@@ -298,7 +309,9 @@ class ScanResult:
 
 
 @contextlib.asynccontextmanager
-async def _scanning(scanner_factory: ScannerFactory, bluez: dict[str, str], *, doing: str) -> AsyncIterator[BleakScanner]:
+async def _scanning(
+    scanner_factory: ScannerFactory, bluez: dict[str, str], *, doing: str
+) -> AsyncIterator[BleakScanner]:
     """A started scanner; stack failures, including a stack that never answers, become `TransportError`."""
     try:
         scanner = scanner_factory(bluez=bluez)
@@ -397,11 +410,12 @@ def _describe_services(client: BleakClient) -> str:
 def _module_hint(client: BleakClient, config: BleConfig) -> str:
     for module in MODULES.values():
         if module.key != config.module and client.services.get_characteristic(module.write_characteristic):
-            return f" This looks like a {module.description} module: set {CONFIG_SECTION}.module = \"{module.key}\"."
+            return f' This looks like a {module.description} module: set {CONFIG_SECTION}.module = "{module.key}".'
     return ""
 
 
 # --- the transport ---------------------------------------------------------------------
+
 
 @dataclass(eq=False)
 class _Link:
@@ -501,11 +515,13 @@ class BleTransport:
             ) from exc
         except (BleakError, OSError) as exc:
             raise bluetooth_error(exc, doing=f"connecting to {link.label}") from exc
-        link.write_char = self._resolve(client, link, config.write_uuid, "characteristic",
-                                        ("write", "write-without-response"))
+        link.write_char = self._resolve(
+            client, link, config.write_uuid, "characteristic", ("write", "write-without-response")
+        )
         if config.notify_characteristic is not None:
-            notify_char = self._resolve(client, link, config.notify_characteristic, "notify_characteristic",
-                                        ("notify", "indicate"))
+            notify_char = self._resolve(
+                client, link, config.notify_characteristic, "notify_characteristic", ("notify", "indicate")
+            )
             try:
                 await client.start_notify(notify_char, self._on_notification)
             except (BleakError, OSError) as exc:
@@ -533,8 +549,13 @@ class BleTransport:
         if key == "characteristic":
             mode = "write" if self.config.write_with_response else "write-without-response"
             if mode not in char.properties:
-                log.warning("%s: characteristic %s does not list %r (it lists %s); writing anyway",
-                            link.label, uuid, mode, char.properties)
+                log.warning(
+                    "%s: characteristic %s does not list %r (it lists %s); writing anyway",
+                    link.label,
+                    uuid,
+                    mode,
+                    char.properties,
+                )
         return char
 
     async def send(self, code: MotorCode) -> None:
@@ -546,9 +567,7 @@ class BleTransport:
         async with self._write_lock:
             try:
                 async with asyncio.timeout(self.config.write_timeout_s):
-                    await link.client.write_gatt_char(
-                        link.write_char, data, response=self.config.write_with_response
-                    )
+                    await link.client.write_gatt_char(link.write_char, data, response=self.config.write_with_response)
             except TimeoutError as exc:
                 error = LinkLostError(
                     f"BLE: writing {code} to {link.label} timed out after {self.config.write_timeout_s:g} s"

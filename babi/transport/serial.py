@@ -51,8 +51,11 @@ class SerialTransport:
         try:
             async with asyncio.timeout(self.config.open_timeout_s):
                 self._reader, self._writer = await serial_asyncio.open_serial_connection(
-                    url=self.config.port, baudrate=self.config.baudrate,
-                    bytesize=serial.EIGHTBITS, parity=serial.PARITY_NONE, stopbits=serial.STOPBITS_ONE,
+                    url=self.config.port,
+                    baudrate=self.config.baudrate,
+                    bytesize=serial.EIGHTBITS,
+                    parity=serial.PARITY_NONE,
+                    stopbits=serial.STOPBITS_ONE,
                 )
         except (serial.SerialException, OSError, TimeoutError) as exc:
             raise TransportError(_explain_open_error(self.config.port, exc)) from None
@@ -142,8 +145,10 @@ def _explain_open_error(port: str, exc: BaseException) -> str:
     if isinstance(exc, TimeoutError):
         return f"serial port {port}: timed out opening it"
     if "Permission denied" in text or getattr(exc, "errno", None) == 13:
-        return (f"serial port {port}: permission denied; add the user to the 'dialout' group "
-                f"(sudo usermod -aG dialout $USER, then log in again)")
+        return (
+            f"serial port {port}: permission denied; add the user to the 'dialout' group "
+            f"(sudo usermod -aG dialout $USER, then log in again)"
+        )
     if "No such file" in text or "could not open port" in text:
         return f"serial port {port}: no such device; check the cable and transport.serial.port (or --port)"
     return f"serial port {port}: cannot open: {text}"

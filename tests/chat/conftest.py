@@ -36,15 +36,21 @@ def _answer(server: ChatServer, flavour: str, body: Any) -> web.StreamResponse:
     if server.mode == "http500":
         return web.json_response({"error": "model crashed"}, status=500)
     if flavour == "openai":
-        return web.json_response({
-            "id": "chatcmpl-1", "object": "chat.completion", "model": body.get("model"),
-            "choices": [{"index": 0, "finish_reason": "stop",
-                         "message": {"role": "assistant", "content": text}}],
-        })
-    return web.json_response({
-        "model": body.get("model"), "done": True,
-        "message": {"role": "assistant", "content": text},
-    })
+        return web.json_response(
+            {
+                "id": "chatcmpl-1",
+                "object": "chat.completion",
+                "model": body.get("model"),
+                "choices": [{"index": 0, "finish_reason": "stop", "message": {"role": "assistant", "content": text}}],
+            }
+        )
+    return web.json_response(
+        {
+            "model": body.get("model"),
+            "done": True,
+            "message": {"role": "assistant", "content": text},
+        }
+    )
 
 
 @pytest.fixture

@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from babi.config import parse_config
-
 from babi.chat import BACKENDS, BuiltinResponder, ChatConfig, FallbackChat, create_backend, register_backend
+from babi.config import parse_config
 from babi.errors import ConfigError
 
 

@@ -8,16 +8,15 @@ import time
 
 import pytest
 
-from babi.chat.builtin import JOKES
 from babi.chat import ChatConfig, FallbackChat, OllamaChat, OpenAIChat, create_backend
+from babi.chat.builtin import JOKES
 
 TIMEOUT = 0.3
 REQUESTS = 4
 
 
 def _warnings(caplog) -> list[str]:
-    return [r.getMessage() for r in caplog.records
-            if r.name == "babi.chat.fallback" and r.levelno == logging.WARNING]
+    return [r.getMessage() for r in caplog.records if r.name == "babi.chat.fallback" and r.levelno == logging.WARNING]
 
 
 async def _ask_many(chat: FallbackChat) -> list[tuple[str, float]]:
@@ -31,9 +30,7 @@ async def _ask_many(chat: FallbackChat) -> list[tuple[str, float]]:
 
 @pytest.mark.parametrize("mode", ["dead", "slow", "text", "shape", "http500"])
 @pytest.mark.parametrize("backend", [OpenAIChat, OllamaChat])
-async def test_failing_server_gets_builtin_answer_in_time_logged_once(
-    chat_server, dead_url, caplog, backend, mode
-):
+async def test_failing_server_gets_builtin_answer_in_time_logged_once(chat_server, dead_url, caplog, backend, mode):
     caplog.set_level(logging.DEBUG, logger="babi.chat")
     if mode == "dead":
         url = dead_url

@@ -18,8 +18,7 @@ async def test_openai_request_shape(chat_server, monkeypatch):
     history = ChatHistory(max_turns=2)
     for i in range(4):
         history.add(f"question {i}", f"answer {i}")
-    chat = OpenAIChat(server.base_url, "tiny-model", api_key_env=KEY_ENV, timeout_s=2.0,
-                      history_turns=2)
+    chat = OpenAIChat(server.base_url, "tiny-model", api_key_env=KEY_ENV, timeout_s=2.0, history_turns=2)
     try:
         answer = await chat.reply("Can I chat with you?", list(history))
     finally:
@@ -98,8 +97,12 @@ async def test_ollama_request_shape_and_shared_client(chat_server):
 
 @pytest.mark.parametrize(
     ("mode", "message"),
-    [("text", "non-JSON"), ("shape", "without a reply text"), ("empty", "without a reply text"),
-     ("http500", "HTTP 500")],
+    [
+        ("text", "non-JSON"),
+        ("shape", "without a reply text"),
+        ("empty", "without a reply text"),
+        ("http500", "HTTP 500"),
+    ],
 )
 @pytest.mark.parametrize("backend", [OpenAIChat, OllamaChat])
 async def test_garbage_answers_raise_chat_error(chat_server, backend, mode, message):

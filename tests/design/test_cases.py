@@ -73,8 +73,14 @@ def test_bad_scores_and_genes_are_refused(tmp_path: Path) -> None:
         ('{"schema": "other", "version": 1}', "not a babi case base"),
         (json.dumps({"schema": SCHEMA, "version": 99, "dimensions": 3, "cases": []}), "version 99 is newer"),
         (json.dumps({"schema": SCHEMA, "version": 1, "dimensions": 4, "cases": []}), "4 genes per case"),
-        (json.dumps({"schema": SCHEMA, "version": 1, "dimensions": 3, "cases": [{"genes": [1, 2], "score": 1}]}), "case 0: field 'genes'"),
-        (json.dumps({"schema": SCHEMA, "version": 1, "dimensions": 3, "cases": [{"genes": [1, 2, 3], "score": 12}]}), "case 0: field 'score'"),
+        (
+            json.dumps({"schema": SCHEMA, "version": 1, "dimensions": 3, "cases": [{"genes": [1, 2], "score": 1}]}),
+            "case 0: field 'genes'",
+        ),
+        (
+            json.dumps({"schema": SCHEMA, "version": 1, "dimensions": 3, "cases": [{"genes": [1, 2, 3], "score": 12}]}),
+            "case 0: field 'score'",
+        ),
     ],
 )
 def test_corrupt_or_future_files_are_errors_naming_the_file(tmp_path: Path, text: str, match: str) -> None:
@@ -109,9 +115,7 @@ def test_a_killed_writer_leaves_the_old_or_the_new_file_never_a_torn_one(tmp_pat
     kills = 0
     sizes = set()
     for _ in range(10):
-        proc = subprocess.Popen(
-            [sys.executable, "-c", WRITER, str(path), "600"], stdout=subprocess.PIPE, text=True
-        )
+        proc = subprocess.Popen([sys.executable, "-c", WRITER, str(path), "600"], stdout=subprocess.PIPE, text=True)
         try:
             assert proc.stdout is not None
             assert proc.stdout.readline().strip() == "ready"

@@ -118,7 +118,12 @@ def test_minimize_respects_the_budget_and_the_seed() -> None:
 
 @pytest.mark.parametrize(
     ("kwargs", "match"),
-    [({"population": 3}, "at least 4"), ({"f": 0}, "F must be > 0"), ({"cr": 1.5}, "CR must be in"), ({"boundary": "wrap"}, "boundary")],
+    [
+        ({"population": 3}, "at least 4"),
+        ({"f": 0}, "F must be > 0"),
+        ({"cr": 1.5}, "CR must be in"),
+        ({"boundary": "wrap"}, "boundary"),
+    ],
 )
 def test_bad_config_is_a_clear_error(kwargs: dict, match: str) -> None:
     with pytest.raises(DesignError, match=match):
@@ -164,8 +169,19 @@ def test_minimize_stops_like_scipy_when_every_parent_scores_the_same() -> None:
     flat = lambda x: 1.0  # noqa: E731
     ours = minimize(flat, [(-1, 1)] * 5, seed=0, max_evaluations=1000)
     theirs = differential_evolution(  # NP = popsize * D = 10
-        flat, [(-1, 1)] * 5, strategy="rand1bin", popsize=2, mutation=0.5, recombination=0.5,
-        updating="deferred", init="random", polish=False, tol=0, atol=0, maxiter=100, rng=0,
+        flat,
+        [(-1, 1)] * 5,
+        strategy="rand1bin",
+        popsize=2,
+        mutation=0.5,
+        recombination=0.5,
+        updating="deferred",
+        init="random",
+        polish=False,
+        tol=0,
+        atol=0,
+        maxiter=100,
+        rng=0,
     )
     assert ours.stop == "converged"
     assert ours.evaluations == theirs.nfev == 20  # 10 initial + one generation of 10

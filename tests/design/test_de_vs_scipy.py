@@ -59,9 +59,19 @@ class Trace:
 def _scipy_run(func, seed: int, generations: int) -> Trace:
     trace = Trace(func)
     differential_evolution(
-        trace, BOUNDS, strategy="rand1bin", popsize=1, mutation=0.5, recombination=0.5,
-        updating="deferred", init="random", polish=False, tol=0, atol=0,
-        maxiter=generations, rng=np.random.default_rng(seed),
+        trace,
+        BOUNDS,
+        strategy="rand1bin",
+        popsize=1,
+        mutation=0.5,
+        recombination=0.5,
+        updating="deferred",
+        init="random",
+        polish=False,
+        tol=0,
+        atol=0,
+        maxiter=generations,
+        rng=np.random.default_rng(seed),
     )
     return trace
 
@@ -72,8 +82,9 @@ def test_same_random_numbers_give_scipys_evaluations(seed: int) -> None:
     theirs = _scipy_run(rastrigin, seed, generations)
     config = DEConfig(population=10, f=0.5, cr=0.5)
     ours = Trace(rastrigin)
-    result = minimize(ours, Bounds.of(BOUNDS), config=config, seed=_scipy_order(seed, 10),
-                      max_evaluations=10 * (generations + 1))
+    result = minimize(
+        ours, Bounds.of(BOUNDS), config=config, seed=_scipy_order(seed, 10), max_evaluations=10 * (generations + 1)
+    )
     assert result.evaluations == len(theirs.values) == 1510
     # the same points up to the rounding of scipy's scaling to [0, 1] and back
     assert np.allclose(ours.values, theirs.values, rtol=1e-9, atol=1e-9)
@@ -93,9 +104,20 @@ def test_same_random_numbers_give_scipys_sphere_run_to_the_target() -> None:
         return min(theirs.values) <= target
 
     res = differential_evolution(
-        theirs, BOUNDS, strategy="rand1bin", popsize=1, mutation=0.5, recombination=0.5,
-        updating="deferred", init="random", polish=False, tol=0, atol=0,
-        maxiter=1000, rng=np.random.default_rng(seed), callback=reached,
+        theirs,
+        BOUNDS,
+        strategy="rand1bin",
+        popsize=1,
+        mutation=0.5,
+        recombination=0.5,
+        updating="deferred",
+        init="random",
+        polish=False,
+        tol=0,
+        atol=0,
+        maxiter=1000,
+        rng=np.random.default_rng(seed),
+        callback=reached,
     )
     ours = Trace(sphere)
     result = minimize(ours, Bounds.of(BOUNDS), seed=_scipy_order(seed, 10), max_evaluations=10_000, target=target)

@@ -24,7 +24,9 @@ def test_new_show_export_list(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     run(capsys, "design", "--store", str(tmp_path / "other"), "new", "calm", "--seed", "3")
     assert json.loads((tmp_path / "other" / "calm.json").read_text())["genes"] == saved["genes"]
 
-    code, out, _ = run(capsys, "design", "--store", store, "show", "calm", "--svg", str(tmp_path / "f.svg"), "--frame", "b")
+    code, out, _ = run(
+        capsys, "design", "--store", store, "show", "calm", "--svg", str(tmp_path / "f.svg"), "--frame", "b"
+    )
     assert code == 0 and "p10 upper_angle" in out and "motion:" in out
     assert ET.parse(tmp_path / "f.svg").getroot().tag.endswith("svg")
 

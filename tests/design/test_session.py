@@ -157,8 +157,20 @@ def test_every_action_is_logged_with_its_time_and_the_session_replays(tmp_path: 
     _drive(s)
     records = [json.loads(line) for line in log.read_text().splitlines()]
     assert [r["action"] for r in records] == [
-        "start", "evolve", "score", "select", "evolve", "add_case", "select", "edit", "rescore_case",
-        "evolve", "select", "reset", "evolve", "select",
+        "start",
+        "evolve",
+        "score",
+        "select",
+        "evolve",
+        "add_case",
+        "select",
+        "edit",
+        "rescore_case",
+        "evolve",
+        "select",
+        "reset",
+        "evolve",
+        "select",
     ]
     times = [r["t"] for r in records]
     assert times == sorted(times) and all(isinstance(t, float) for t in times)

@@ -24,7 +24,9 @@ def is_valid(chunk: bytes) -> bool:
 # A garbage chunk: bytes without '+', then '+', that is not a valid code once the
 # chip has skipped the whitespace in front of it, and short enough not to overflow.
 garbage_chunks = (
-    st.binary(max_size=MAX_RUN).filter(lambda b: b"+" not in b).map(lambda b: b + b"+")
+    st.binary(max_size=MAX_RUN)
+    .filter(lambda b: b"+" not in b)
+    .map(lambda b: b + b"+")
     .filter(lambda c: not is_valid(c.lstrip(bytes(WHITESPACE))))
 )
 
@@ -76,9 +78,7 @@ def test_every_frame_of_a_clean_stream_is_accepted(items: list[tuple[bytes, Moto
 
 @settings(max_examples=200, deadline=None)
 @given(st.lists(st.one_of(codes, garbage_chunks), max_size=25), st.lists(st.integers(min_value=0), max_size=8))
-def test_garbage_is_counted_and_frames_around_it_survive(
-    items: list[MotorCode | bytes], cuts: list[int]
-) -> None:
+def test_garbage_is_counted_and_frames_around_it_survive(items: list[MotorCode | bytes], cuts: list[int]) -> None:
     data = b"".join(bytes(item) if isinstance(item, MotorCode) else item for item in items)
     chip, events = feed_split(data, cuts)
     expected = [

@@ -89,8 +89,17 @@ def test_state_is_json_and_has_the_documented_keys() -> None:
     emu.feed(b"21000+", 0.0)
     emu.advance(0.3)
     state = json.loads(json.dumps(emu.state()))
-    for key in ("t", "x_m", "y_m", "heading_deg", "lower_joint_deg", "upper_joint_deg", "camera_lift",
-                "height_mm", "motors"):
+    for key in (
+        "t",
+        "x_m",
+        "y_m",
+        "heading_deg",
+        "lower_joint_deg",
+        "upper_joint_deg",
+        "camera_lift",
+        "height_mm",
+        "motors",
+    ):
         assert key in state
     assert state["motors"] == MotorCode.parse("21000+").as_dict()
     assert state["camera_lift"] == pytest.approx(0.375)

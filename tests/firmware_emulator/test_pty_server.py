@@ -31,8 +31,12 @@ async def wait_for(predicate, timeout: float = 5.0) -> None:
 
 async def start_process(*args: str) -> tuple[asyncio.subprocess.Process, str]:
     process = await asyncio.create_subprocess_exec(
-        sys.executable, "-m", *args,
-        cwd=REPO, stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE,
+        sys.executable,
+        "-m",
+        *args,
+        cwd=REPO,
+        stdout=asyncio.subprocess.PIPE,
+        stderr=asyncio.subprocess.PIPE,
     )
     assert process.stdout is not None
     try:
@@ -86,7 +90,9 @@ async def test_module_on_a_pty_logs_every_frame_and_discarded_run(tmp_path: Path
     monos = [r["mono"] for r in records]
     assert monos == sorted(monos)
     assert sent_at - 0.01 <= monos[0] <= monos[-1] <= done_at + 0.01  # same monotonic clock across processes
-    assert records[0]["t"] >= 0 and records[-1]["t"] == pytest.approx(records[-1]["mono"] - records[0]["mono"] + records[0]["t"])
+    assert records[0]["t"] >= 0 and records[-1]["t"] == pytest.approx(
+        records[-1]["mono"] - records[0]["mono"] + records[0]["t"]
+    )
     assert records[2]["state"]["motors"] == MotorCode.parse("01200+").as_dict()  # state just after the frame
     assert records[2]["state"]["upper_joint_deg"] > 0
     assert "1 discarded runs" in err and "3 frames" in err
@@ -176,8 +182,15 @@ async def test_refuses_an_emulator_on_a_virtual_clock() -> None:
 
 async def test_bad_render_name_is_refused_before_serving(tmp_path: Path) -> None:
     process = await asyncio.create_subprocess_exec(
-        sys.executable, "-m", "firmware_emulator", "--pty", "--render", str(tmp_path / "out.jpg"),
-        cwd=REPO, stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE,
+        sys.executable,
+        "-m",
+        "firmware_emulator",
+        "--pty",
+        "--render",
+        str(tmp_path / "out.jpg"),
+        cwd=REPO,
+        stdout=asyncio.subprocess.PIPE,
+        stderr=asyncio.subprocess.PIPE,
     )
     out, err = await asyncio.wait_for(process.communicate(), 15.0)
     assert process.returncode == 1

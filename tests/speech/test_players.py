@@ -13,11 +13,21 @@ import pytest
 from babi import tunes
 from babi.errors import ConfigError, SpeechError
 from babi.speech import (
-    AudioConfig, AudioPlayer, NullPlayer, RecordingPlayer, SubprocessPlayer, create_player, wav_duration,
+    AudioConfig,
+    AudioPlayer,
+    NullPlayer,
+    RecordingPlayer,
+    SubprocessPlayer,
+    create_player,
+    wav_duration,
 )
 
 # A stand-in player process: reads the file like a player would, then "plays" for N seconds.
-SLOW_PLAYER = (sys.executable, "-c", "import sys, time; open(sys.argv[-1], 'rb').read(); time.sleep(float(sys.argv[1]))")
+SLOW_PLAYER = (
+    sys.executable,
+    "-c",
+    "import sys, time; open(sys.argv[-1], 'rb').read(); time.sleep(float(sys.argv[1]))",
+)
 
 
 def _errors(caplog) -> list[str]:
@@ -49,7 +59,11 @@ async def test_missing_file_logs_and_returns(tmp_path, caplog):
 
 
 async def test_failing_player_reports_its_last_stderr_line(short_wav, caplog):
-    failing = (sys.executable, "-c", "import sys; print('noise', file=sys.stderr); print('no card', file=sys.stderr); sys.exit(3)")
+    failing = (
+        sys.executable,
+        "-c",
+        "import sys; print('noise', file=sys.stderr); print('no card', file=sys.stderr); sys.exit(3)",
+    )
     player = SubprocessPlayer(failing)
     await player.play(short_wav)
     assert player.last_error == f"{sys.executable} could not play short.wav: no card"

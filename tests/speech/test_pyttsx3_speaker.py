@@ -42,8 +42,10 @@ async def test_speaks_through_player_and_waits_for_the_audio(events):
     assert elapsed >= first.duration
     assert second.duration < first.duration
     assert events.items == [
-        ("speaking_started", "Hello, I am BaBi."), ("speaking_finished", "Hello, I am BaBi."),
-        ("speaking_started", "Okay!"), ("speaking_finished", "Okay!"),
+        ("speaking_started", "Hello, I am BaBi."),
+        ("speaking_finished", "Hello, I am BaBi."),
+        ("speaking_started", "Okay!"),
+        ("speaking_finished", "Okay!"),
     ]
     assert not any(t.name == "babi-pyttsx3" for t in threading.enumerate()), "worker thread ended"
 
@@ -52,7 +54,9 @@ async def test_speaks_through_player_and_waits_for_the_audio(events):
 async def test_interrupt_silences_at_once_and_speaker_goes_on():
     player = RecordingPlayer()
     async with Pyttsx3Speaker(player=player) as speaker:
-        task = asyncio.create_task(speaker.speak("This is a long sentence that BaBi will not be able to finish saying."))
+        task = asyncio.create_task(
+            speaker.speak("This is a long sentence that BaBi will not be able to finish saying.")
+        )
         while not player.records:
             await asyncio.sleep(0.01)
         await asyncio.sleep(0.2)

@@ -53,19 +53,23 @@ def hm10_services() -> tuple[FakeService, ...]:
     """An HM-10: one characteristic FFE1 for both directions, no write-with-response."""
     return (
         DEVICE_INFORMATION,
-        FakeService(HM10_SERVICE_UUID, (
-            FakeCharacteristic(HM10_CHARACTERISTIC_UUID, ("read", "write-without-response", "notify")),
-        )),
+        FakeService(
+            HM10_SERVICE_UUID,
+            (FakeCharacteristic(HM10_CHARACTERISTIC_UUID, ("read", "write-without-response", "notify")),),
+        ),
     )
 
 
 def nus_services() -> tuple[FakeService, ...]:
     return (
         DEVICE_INFORMATION,
-        FakeService(NUS_SERVICE_UUID, (
-            FakeCharacteristic(NUS_RX_UUID, ("write", "write-without-response")),
-            FakeCharacteristic(NUS_TX_UUID, ("notify",)),
-        )),
+        FakeService(
+            NUS_SERVICE_UUID,
+            (
+                FakeCharacteristic(NUS_RX_UUID, ("write", "write-without-response")),
+                FakeCharacteristic(NUS_TX_UUID, ("notify",)),
+            ),
+        ),
     )
 
 
@@ -175,9 +179,7 @@ class FakeScannerBackend(BaseBleakScanner):
         self.seen_devices = {}
         loop = asyncio.get_running_loop()
         for peripheral in self._radio.peripherals:
-            self._timers[id(peripheral)] = loop.call_later(
-                peripheral.first_advert_after_s, self._advertise, peripheral
-            )
+            self._timers[id(peripheral)] = loop.call_later(peripheral.first_advert_after_s, self._advertise, peripheral)
 
     async def stop(self) -> None:
         for timer in self._timers.values():
@@ -266,9 +268,16 @@ class FakeClientBackend(BaseBleakClient):
             collection.add_service(service)
             handle += 1
             for char_spec in spec.characteristics:
-                collection.add_characteristic(BleakGATTCharacteristic(
-                    None, handle, char_spec.uuid, list(char_spec.properties), lambda: 20, service,  # type: ignore[arg-type]
-                ))
+                collection.add_characteristic(
+                    BleakGATTCharacteristic(
+                        None,
+                        handle,
+                        char_spec.uuid,
+                        list(char_spec.properties),
+                        lambda: 20,
+                        service,  # type: ignore[arg-type]
+                    )
+                )
                 handle += 2
         return collection
 

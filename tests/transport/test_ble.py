@@ -89,6 +89,7 @@ async def make(radio: FakeRadio) -> AsyncIterator[Callable[..., BleTransport]]:
 
 # --- connecting and writing -------------------------------------------------------------
 
+
 async def test_connects_by_address_and_writes_codes_without_response(radio, make):
     radio.add(FakePeripheral(OTHER, "Someone's watch", rssi=-40))
     robot = radio.add(FakePeripheral(ROBOT, "HMSoft"))
@@ -152,6 +153,7 @@ async def test_adapter_is_passed_to_bluez(radio, make):
 
 # --- notifications ----------------------------------------------------------------------
 
+
 async def test_notifications_reach_the_bus_as_chip_notifications(radio, make):
     robot = radio.add(FakePeripheral(ROBOT, "HMSoft"))
     transport = make(address=ROBOT, notify_characteristic="FFE1")
@@ -213,6 +215,7 @@ async def test_notify_characteristic_that_cannot_notify_is_refused(radio, make):
 
 # --- finding and resolving fail clearly ---------------------------------------------------
 
+
 async def test_device_not_found_names_the_address_and_who_was_heard(radio, make):
     radio.add(FakePeripheral(OTHER, "Someone's watch", rssi=-71))
     transport = make(address=ROBOT, scan_timeout_s=0.1)
@@ -240,7 +243,9 @@ async def test_missing_characteristic_lists_what_exists_and_disconnects(radio, m
     message = str(info.value)
     assert f"has no characteristic {HM10_CHARACTERISTIC_UUID}" in message
     assert "transport.ble.characteristic" in message
-    assert f"service {NUS_SERVICE_UUID}: {NUS_RX_UUID} [write, write-without-response], {NUS_TX_UUID} [notify]" in message
+    assert (
+        f"service {NUS_SERVICE_UUID}: {NUS_RX_UUID} [write, write-without-response], {NUS_TX_UUID} [notify]" in message
+    )
     assert "00002a29-0000-1000-8000-00805f9b34fb [read]" in message
     assert 'transport.ble.module = "nus"' in message
     assert not robot.connected
@@ -260,6 +265,7 @@ async def test_connect_timeout_is_a_clear_error(radio, make):
 
 
 # --- losing the link ----------------------------------------------------------------------
+
 
 async def test_drop_mid_stream_reports_once_then_sends_fail(radio, make):
     robot = radio.add(FakePeripheral(ROBOT, "HMSoft"))
@@ -346,7 +352,9 @@ async def test_reopens_after_refusals_with_a_fresh_scan_each_time(radio, make):
     transport.set_lost_callback(lost)
 
     for attempt in (1, 2):
-        with pytest.raises(TransportError, match=r"BlueZ refused: \[org\.bluez\.Error\.Failed\] le-connection-abort-by-local"):
+        with pytest.raises(
+            TransportError, match=r"BlueZ refused: \[org\.bluez\.Error\.Failed\] le-connection-abort-by-local"
+        ):
             await transport.open()
         assert robot.connect_attempts == attempt
         assert not transport.is_connected
@@ -435,22 +443,41 @@ async def test_open_on_an_open_link_keeps_it(radio, make):
 # --- the Bluetooth stack is missing or off --------------------------------------------------
 
 STACK_FAILURES = [
-    pytest.param(lambda: FileNotFoundError(2, "No such file or directory"),
-                 ["cannot reach the system D-Bus", "sudo systemctl start dbus bluetooth"], id="no-dbus"),
-    pytest.param(lambda: BleakDBusError("org.freedesktop.DBus.Error.ServiceUnknown",
-                                        ["The name org.bluez was not provided by any .service files"]),
-                 ["bluetoothd (BlueZ) is not running", "sudo systemctl start bluetooth"], id="no-bluetoothd"),
-    pytest.param(lambda: BleakDBusError("org.freedesktop.DBus.Error.AccessDenied", ["Rejected send message"]),
-                 ["refused access to BlueZ", "'bluetooth' group", "usermod -aG bluetooth"], id="not-in-group"),
-    pytest.param(lambda: PermissionError(13, "Permission denied"),
-                 ["permission denied", "'bluetooth' group"], id="permission"),
-    pytest.param(lambda: BleakBluetoothNotAvailableError(
-                     "No powered Bluetooth adapters found. Turn on Bluetooth and try again.",
-                     BleakBluetoothNotAvailableReason.POWERED_OFF),
-                 ["adapter is powered off", "bluetoothctl power on", "rfkill unblock bluetooth"], id="adapter-off"),
-    pytest.param(lambda: BleakBluetoothNotAvailableError(
-                     "No Bluetooth adapters found.", BleakBluetoothNotAvailableReason.NO_BLUETOOTH),
-                 ["no Bluetooth adapter", "bluetoothctl list"], id="no-adapter"),
+    pytest.param(
+        lambda: FileNotFoundError(2, "No such file or directory"),
+        ["cannot reach the system D-Bus", "sudo systemctl start dbus bluetooth"],
+        id="no-dbus",
+    ),
+    pytest.param(
+        lambda: BleakDBusError(
+            "org.freedesktop.DBus.Error.ServiceUnknown", ["The name org.bluez was not provided by any .service files"]
+        ),
+        ["bluetoothd (BlueZ) is not running", "sudo systemctl start bluetooth"],
+        id="no-bluetoothd",
+    ),
+    pytest.param(
+        lambda: BleakDBusError("org.freedesktop.DBus.Error.AccessDenied", ["Rejected send message"]),
+        ["refused access to BlueZ", "'bluetooth' group", "usermod -aG bluetooth"],
+        id="not-in-group",
+    ),
+    pytest.param(
+        lambda: PermissionError(13, "Permission denied"), ["permission denied", "'bluetooth' group"], id="permission"
+    ),
+    pytest.param(
+        lambda: BleakBluetoothNotAvailableError(
+            "No powered Bluetooth adapters found. Turn on Bluetooth and try again.",
+            BleakBluetoothNotAvailableReason.POWERED_OFF,
+        ),
+        ["adapter is powered off", "bluetoothctl power on", "rfkill unblock bluetooth"],
+        id="adapter-off",
+    ),
+    pytest.param(
+        lambda: BleakBluetoothNotAvailableError(
+            "No Bluetooth adapters found.", BleakBluetoothNotAvailableReason.NO_BLUETOOTH
+        ),
+        ["no Bluetooth adapter", "bluetoothctl list"],
+        id="no-adapter",
+    ),
 ]
 
 
@@ -499,8 +526,9 @@ def system_bus(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, policy: str) -> 
     socket = tmp_path / "system_bus_socket"
     config = tmp_path / "bus.conf"
     config.write_text(BUS_CONFIG.format(socket=socket, policy=policy))
-    proc = subprocess.Popen([exe, f"--config-file={config}", "--nofork"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [exe, f"--config-file={config}", "--nofork"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     try:
         deadline = time.monotonic() + 5
         while not socket.exists():
@@ -539,6 +567,7 @@ def test_real_bleak_with_dbus_but_no_bluetoothd(bus_without_bluez):
 
 # --- config -----------------------------------------------------------------------------
 
+
 def test_config_normalizes_and_defaults():
     config = BleConfig(address=f" {ROBOT} ", characteristic="FFE1", notify_characteristic="ffe1")
     assert config.address == ROBOT
@@ -557,7 +586,10 @@ def test_config_normalizes_and_defaults():
         ({}, r"transport\.ble: set 'address' .*babi scan.* or 'name'"),
         ({"address": "C8:FD:19:4A:0B"}, r"transport\.ble\.address = 'C8:FD:19:4A:0B' is not a Bluetooth address"),
         ({"name": "BaBi", "module": "hc05"}, r"transport\.ble\.module = 'hc05' is unknown \(use one of: hm10, nus\)"),
-        ({"name": "BaBi", "characteristic": "ffz1"}, r"transport\.ble\.characteristic = 'ffz1' is not a Bluetooth UUID"),
+        (
+            {"name": "BaBi", "characteristic": "ffz1"},
+            r"transport\.ble\.characteristic = 'ffz1' is not a Bluetooth UUID",
+        ),
         ({"name": "BaBi", "notify_characteristic": ""}, r"transport\.ble\.notify_characteristic = '' is not"),
         ({"name": "BaBi", "scan_timeout_s": 0}, r"transport\.ble\.scan_timeout_s = 0 must be a positive"),
         ({"name": "BaBi", "connect_timeout_s": "20"}, r"transport\.ble\.connect_timeout_s = '20' must be"),
@@ -575,13 +607,30 @@ def test_ble_config_from_the_loaders_section():
     with pytest.raises(ConfigError, match="set 'address'"):
         ble_config(BleSection())  # kind = "ble" with neither address nor name says what to set
     config = ble_config(BleSection(name="BaBi"))
-    assert (config.address, config.name, config.characteristic, config.notify_characteristic) == (None, "BaBi", None, None)
+    assert (config.address, config.name, config.characteristic, config.notify_characteristic) == (
+        None,
+        "BaBi",
+        None,
+        None,
+    )
     assert config.write_uuid == HM10_CHARACTERISTIC_UUID
-    config = ble_config(BleSection(address=ROBOT, module="nus", notify_characteristic="6E400003-B5A3-F393-E0A9-E50E24DCCA9E",
-                                   connect_timeout_s=3.0))
+    config = ble_config(
+        BleSection(
+            address=ROBOT,
+            module="nus",
+            notify_characteristic="6E400003-B5A3-F393-E0A9-E50E24DCCA9E",
+            connect_timeout_s=3.0,
+        )
+    )
     assert (config.address, config.write_uuid, config.notify_characteristic, config.connect_timeout_s) == (
-        ROBOT, NUS_RX_UUID, NUS_TX_UUID, 3.0)
-    assert ble_config({"address": ROBOT, "adapter": "", "write_timeout_s": 0.5}) == BleConfig(address=ROBOT, write_timeout_s=0.5)
+        ROBOT,
+        NUS_RX_UUID,
+        NUS_TX_UUID,
+        3.0,
+    )
+    assert ble_config({"address": ROBOT, "adapter": "", "write_timeout_s": 0.5}) == BleConfig(
+        address=ROBOT, write_timeout_s=0.5
+    )
     with pytest.raises(ConfigError, match=r"transport\.ble\.address = 'nope'"):
         ble_config({"address": "nope"})
 
@@ -594,6 +643,7 @@ def test_unknown_config_key_is_refused():
 
 
 # --- babi scan --------------------------------------------------------------------------
+
 
 def scan_args(*argv: str) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="babi")
@@ -610,15 +660,19 @@ def crowded_radio() -> FakeRadio:
     radio = FakeRadio()
     radio.add(FakePeripheral("11:11:11:11:11:11", "far away", rssi=-88))
     radio.add(FakePeripheral(ROBOT, "HMSoft", rssi=-41, advertised_uuids=(HM10_SERVICE_UUID,)))
-    radio.add(FakePeripheral("22:22:22:22:22:22", None, rssi=-63, services=nus_services(),
-                             advertised_uuids=(NUS_SERVICE_UUID,)))
+    radio.add(
+        FakePeripheral(
+            "22:22:22:22:22:22", None, rssi=-63, services=nus_services(), advertised_uuids=(NUS_SERVICE_UUID,)
+        )
+    )
     return radio
 
 
 def test_scan_lists_devices_strongest_first_with_progress():
     out, err = io.StringIO(), io.StringIO()
-    code = scan_cli.handle_scan(scan_args("--timeout", "0.2"), scanner_factory=crowded_radio().scanner,
-                                stdout=out, stderr=err)
+    code = scan_cli.handle_scan(
+        scan_args("--timeout", "0.2"), scanner_factory=crowded_radio().scanner, stdout=out, stderr=err
+    )
     assert code == 0
     lines = out.getvalue().splitlines()
     assert lines[0].split() == ["RSSI", "ADDRESS", "NAME", "MODULE"]
@@ -630,8 +684,9 @@ def test_scan_lists_devices_strongest_first_with_progress():
 
 def test_scan_json():
     out, err = io.StringIO(), io.StringIO()
-    scan_cli.handle_scan(scan_args("--timeout", "0.1", "--json"), scanner_factory=crowded_radio().scanner,
-                         stdout=out, stderr=err)
+    scan_cli.handle_scan(
+        scan_args("--timeout", "0.1", "--json"), scanner_factory=crowded_radio().scanner, stdout=out, stderr=err
+    )
     devices = json.loads(out.getvalue())
     assert [(d["address"], d["name"], d["rssi"], d["module"]) for d in devices] == [
         (ROBOT, "HMSoft", -41, "hm10"),
@@ -643,8 +698,9 @@ def test_scan_json():
 
 def test_scan_spinner_on_a_terminal():
     err = TtyBuffer()
-    scan_cli.handle_scan(scan_args("--timeout", "0.35"), scanner_factory=crowded_radio().scanner,
-                         stdout=io.StringIO(), stderr=err)
+    scan_cli.handle_scan(
+        scan_args("--timeout", "0.35"), scanner_factory=crowded_radio().scanner, stdout=io.StringIO(), stderr=err
+    )
     frames = [f for f in err.getvalue().split("\r") if "scanning" in f]
     assert len(frames) >= 3
     assert frames[0].endswith("0 device(s) heard")
@@ -654,8 +710,12 @@ def test_scan_spinner_on_a_terminal():
 
 def test_scan_with_nobody_around_says_so():
     out, err = io.StringIO(), io.StringIO()
-    assert scan_cli.handle_scan(scan_args("--timeout", "0.05"), scanner_factory=FakeRadio().scanner,
-                                stdout=out, stderr=err) == 0
+    assert (
+        scan_cli.handle_scan(
+            scan_args("--timeout", "0.05"), scanner_factory=FakeRadio().scanner, stdout=out, stderr=err
+        )
+        == 0
+    )
     assert out.getvalue() == ""
     assert "no BLE device heard in 0.05 s" in err.getvalue()
     assert "HC-05" in err.getvalue()
@@ -663,19 +723,27 @@ def test_scan_with_nobody_around_says_so():
 
 def test_scan_uses_the_adapter_given():
     radio = crowded_radio()
-    scan_cli.handle_scan(scan_args("--timeout", "0.05", "--adapter", "hci2"), scanner_factory=radio.scanner,
-                         stdout=io.StringIO(), stderr=io.StringIO())
+    scan_cli.handle_scan(
+        scan_args("--timeout", "0.05", "--adapter", "hci2"),
+        scanner_factory=radio.scanner,
+        stdout=io.StringIO(),
+        stderr=io.StringIO(),
+    )
     assert radio.adapters_used == ["hci2"]
 
 
 def test_scan_stack_failure_is_a_transport_error():
     radio = crowded_radio()
     radio.failure = lambda: BleakBluetoothNotAvailableError(
-        "No powered Bluetooth adapters found.", BleakBluetoothNotAvailableReason.POWERED_OFF)
+        "No powered Bluetooth adapters found.", BleakBluetoothNotAvailableReason.POWERED_OFF
+    )
     err = io.StringIO()
-    with pytest.raises(TransportError, match=r"^BLE: scanning: the Bluetooth adapter is powered off; .*bluetoothctl power on"):
-        scan_cli.handle_scan(scan_args("--timeout", "0.1"), scanner_factory=radio.scanner,
-                             stdout=io.StringIO(), stderr=err)
+    with pytest.raises(
+        TransportError, match=r"^BLE: scanning: the Bluetooth adapter is powered off; .*bluetoothctl power on"
+    ):
+        scan_cli.handle_scan(
+            scan_args("--timeout", "0.1"), scanner_factory=radio.scanner, stdout=io.StringIO(), stderr=err
+        )
     assert "scan done" not in err.getvalue()
 
 

@@ -29,12 +29,13 @@ REQUIRED = bool(os.environ.get("BABI_REQUIRE_MODEL"))
 """Set by scripts/test (CI): there a missing model fails the voice tests instead of skipping them."""
 
 needs_model = pytest.mark.skipif(
-    MODEL is None and not REQUIRED, reason="no vosk model installed: run `scripts/fetch-vosk-model` (babi model download en)"
+    MODEL is None and not REQUIRED,
+    reason="no vosk model installed: run `scripts/fetch-vosk-model` (babi model download en)",
 )
 needs_espeak = pytest.mark.skipif(not espeak_available(), reason="espeak-ng is not installed (apt install espeak-ng)")
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def clip(
     text: str,
     voice: str = "en-us",
@@ -60,7 +61,6 @@ class Collector:
     @property
     def texts(self) -> list[str]:
         return [h.text for h in self.heard]
-
 
 
 def word_overlap(expected: str, got: str) -> float:

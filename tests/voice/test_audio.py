@@ -51,7 +51,9 @@ def peak_hz(pcm: bytes) -> float:
     return float(np.fft.rfftfreq(len(x), 1 / 16000)[np.argmax(spectrum)])
 
 
-@pytest.mark.parametrize("rate, channels, width", [(44100, 2, 2), (8000, 1, 2), (48000, 1, 3), (22050, 1, 1), (16000, 2, 4)])
+@pytest.mark.parametrize(
+    "rate, channels, width", [(44100, 2, 2), (8000, 1, 2), (48000, 1, 3), (22050, 1, 1), (16000, 2, 4)]
+)
 def test_wav_is_converted_to_16k_mono(tmp_path: Path, rate: int, channels: int, width: int) -> None:
     path = write_wav(tmp_path / "t.wav", tone(rate, 1.0), rate, channels, width)
     pcm = read_wav_16k(path)
@@ -128,7 +130,7 @@ async def test_raw_pcm_from_a_pipe_at_8k_stereo_is_resampled() -> None:
         await producer
         reader.close()
     assert abs(len(pcm) / 2 - 16000) < 480
-    assert peak_hz(pcm[: 32000]) == pytest.approx(300, abs=3)
+    assert peak_hz(pcm[:32000]) == pytest.approx(300, abs=3)
 
 
 async def test_raw_pcm_from_a_regular_file(tmp_path: Path) -> None:
@@ -223,8 +225,7 @@ def test_microphone_through_a_virtual_alsa_capture_device(tmp_path: Path) -> Non
     speech = clip("open").pcm + clip("sing", voice="en-gb").pcm
     raw.write_bytes(speech)
     (home / ".asoundrc").write_text(
-        'pcm.filemic {\n type file\n slave.pcm "null"\n file "/dev/null"\n'
-        f' infile "{raw}"\n format "raw"\n}}\n'
+        f'pcm.filemic {{\n type file\n slave.pcm "null"\n file "/dev/null"\n infile "{raw}"\n format "raw"\n}}\n'
     )
     env = dict(os.environ, HOME=str(home), PYTHONPATH=str(REPO), BABI_VOSK_MODEL=str(MODEL))
     seconds = len(speech) / 32000 + 1.0

@@ -49,8 +49,10 @@ def test_noise_suppression_raises_the_snr_of_a_10_db_clip(level: int) -> None:
 def test_stronger_suppression_leaves_less_noise() -> None:
     noisy = clip("open", snr_db=10.0, seed=4)
     pcm = _whole_chunks(noisy.pcm)
-    snrs = [_snr_db(AudioCleaner(CleanupConfig(level)).process(pcm), noisy.speech_start, noisy.speech_end)
-            for level in (1, 2, 3, 4)]
+    snrs = [
+        _snr_db(AudioCleaner(CleanupConfig(level)).process(pcm), noisy.speech_start, noisy.speech_end)
+        for level in (1, 2, 3, 4)
+    ]
     assert snrs == sorted(snrs), snrs
 
 
@@ -58,7 +60,9 @@ def test_stronger_suppression_leaves_less_noise() -> None:
 def test_auto_gain_lifts_quiet_speech() -> None:
     quiet = np.frombuffer(_whole_chunks(clip("close").pcm), "<i2") // 20
     pcm = quiet.astype("<i2").tobytes()
-    out = np.frombuffer(AudioCleaner(CleanupConfig(noise_suppression=0, auto_gain_dbfs=3)).process(pcm), "<i2").astype(np.float64)
+    out = np.frombuffer(AudioCleaner(CleanupConfig(noise_suppression=0, auto_gain_dbfs=3)).process(pcm), "<i2").astype(
+        np.float64
+    )
     assert np.sqrt(np.mean(out**2)) > 2 * np.sqrt(np.mean(quiet.astype(np.float64) ** 2))
 
 
@@ -78,9 +82,11 @@ def test_partial_chunks_are_refused() -> None:
 
 @pytest.mark.parametrize(
     "kwargs, message",
-    [({"noise_suppression": 5}, "voice.noise_suppression must be 0..4"),
-     ({"noise_suppression": -1}, "voice.noise_suppression must be 0..4"),
-     ({"auto_gain_dbfs": 32}, "voice.auto_gain_dbfs must be 0..31")],
+    [
+        ({"noise_suppression": 5}, "voice.noise_suppression must be 0..4"),
+        ({"noise_suppression": -1}, "voice.noise_suppression must be 0..4"),
+        ({"auto_gain_dbfs": 32}, "voice.auto_gain_dbfs must be 0..31"),
+    ],
 )
 def test_out_of_range_settings_are_refused(kwargs: dict[str, int], message: str) -> None:
     with pytest.raises(ConfigError, match=message):
@@ -99,16 +105,19 @@ def test_settings_come_from_the_voice_table_and_errors_name_the_line() -> None:
 async def test_the_front_end_hears_commands_in_10_db_noise_it_missed_without_cleanup(model_path: Path) -> None:
     # "dance" is the small model's weakest command in white noise; these four clips are
     # missed with the cleanup off (measured: nothing heard at all for three of them).
-    clips = [clip("dance", voice, rate, 10.0, seed=seed)
-             for voice, rate, seed in (("en-gb", 170, 1), ("en-gb", 170, 3), ("en+f3", 140, 2), ("en+f3", 140, 3))]
+    clips = [
+        clip("dance", voice, rate, 10.0, seed=seed)
+        for voice, rate, seed in (("en-gb", 170, 1), ("en-gb", 170, 3), ("en+f3", 140, 2), ("en+f3", 140, 3))
+    ]
     hits = {}
     async with Recognizer(AsrConfig(model_path=model_path), list(DEFAULT_COMMANDS)) as rec:
         for level in (0, 4):
             hits[level] = 0
             for c in clips:
                 got = Collector()
-                front = VoiceFrontEnd(PcmBufferSource(c.pcm), on_heard=got, recognizer=rec,
-                                      cleanup=CleanupConfig(noise_suppression=level))
+                front = VoiceFrontEnd(
+                    PcmBufferSource(c.pcm), on_heard=got, recognizer=rec, cleanup=CleanupConfig(noise_suppression=level)
+                )
                 await front.run()
                 hits[level] += any(contains_command(h.text, ("dance",)) for h in got.heard)
     assert hits[0] <= 1 and hits[4] >= 3, hits

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 import soxr
 
-from babi.cli.listen import UtteranceRecord, listen, standalone_handler
 from babi.asr import AsrConfig
 from babi.audio import PcmBufferSource
+from babi.cli.listen import UtteranceRecord, listen, standalone_handler
 from babi.vad import VadConfig
 from babi.voice import DEFAULT_COMMANDS, Heard
 
@@ -25,7 +25,9 @@ REPO = Path(__file__).resolve().parents[2]
 pytestmark = needs_espeak
 
 
-def babi(*args: str, stdin: bytes | None = None, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[bytes]:
+def babi(
+    *args: str, stdin: bytes | None = None, env: dict[str, str] | None = None
+) -> subprocess.CompletedProcess[bytes]:
     full_env = dict(os.environ, PYTHONPATH=str(REPO), **(env or {}))
     return subprocess.run(
         [sys.executable, "-m", "babi", *args], input=stdin, capture_output=True, env=full_env, timeout=120
@@ -34,7 +36,7 @@ def babi(*args: str, stdin: bytes | None = None, env: dict[str, str] | None = No
 
 @pytest.fixture
 def speech_wav(tmp_path: Path) -> Path:
-    """"open", a chat sentence and "sing", written as 44.1 kHz stereo to exercise conversion."""
+    """ "open", a chat sentence and "sing", written as 44.1 kHz stereo to exercise conversion."""
     pcm = clip("open").pcm + clip("are you happy", "en-gb", 170).pcm + clip("sing", "en+f3", 140).pcm
     x = np.frombuffer(pcm, "<i2").astype(np.float32) / 32768
     y = soxr.resample(x, 16000, 44100)
@@ -92,7 +94,9 @@ def test_listen_without_a_model_prints_the_fix(tmp_path: Path, speech_wav: Path)
     env.pop("BABI_VOSK_MODEL", None)
     out = subprocess.run(
         [sys.executable, "-m", "babi", "listen", str(speech_wav), "--standalone", "--fast"],
-        capture_output=True, env=env, timeout=60,
+        capture_output=True,
+        env=env,
+        timeout=60,
     )
     assert out.returncode == 1 and b"run `babi model download en`" in out.stderr
 

@@ -38,9 +38,12 @@ def test_spoken_open_opens_the_body_and_chat_moves_nothing(emulator, daemon_fact
     daemon = daemon_factory("--port", emulator.pty)
     # Half duplex: what the mic hears while BaBi answers is ignored, so leave it time to talk.
     pause = b"\x00\x00" * int(SAMPLE_RATE * 2.5)
-    wav = write_wav(tmp_path / "talk.wav",
-                    clip("open", snr_db=snr_db).pcm, pause,
-                    clip("what is your name", snr_db=snr_db, seed=1).pcm)
+    wav = write_wav(
+        tmp_path / "talk.wav",
+        clip("open", snr_db=snr_db).pcm,
+        pause,
+        clip("what is your name", snr_db=snr_db, seed=1).pcm,
+    )
     records = listen(daemon, wav)
     assert [r["extra"]["intent"] for r in records] == ["command", "chat"]
     opened, chat = records

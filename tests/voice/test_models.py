@@ -136,7 +136,9 @@ async def test_official_download_rejects_path_traversal(server: Server, tmp_path
 async def test_official_list_without_the_model_names_it(server: Server, tmp_path: Path) -> None:
     server.routes["/list.json"] = (200, b'[{"name": "vosk-model-other"}]')
     with pytest.raises(ModelError, match=SPEC.name):
-        await asyncio.to_thread(models.download_official, SPEC, tmp_path, list_url=f"{server.url}/list.json", progress=False)
+        await asyncio.to_thread(
+            models.download_official, SPEC, tmp_path, list_url=f"{server.url}/list.json", progress=False
+        )
 
 
 async def test_maven_download_verifies_blob_hashes(server: Server, tmp_path: Path) -> None:
@@ -199,7 +201,9 @@ def test_resolution_order_and_errors(tmp_path: Path, monkeypatch: pytest.MonkeyP
     assert models.resolve_model_path(None, "en") == good
 
 
-def test_cli_model_path_prints_the_fix(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture) -> None:
+def test_cli_model_path_prints_the_fix(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
     monkeypatch.setenv("BABI_MODELS_DIR", str(tmp_path))
     monkeypatch.delenv("BABI_VOSK_MODEL", raising=False)
     assert cli_main(["model", "path"]) == 1

@@ -13,7 +13,9 @@ from babi.vad import End, EndReason, Segmenter, Speech, SpeechDetector, Start, V
 
 from .support import clip, needs_espeak
 
-CFG = VadConfig(frame_ms=30, speech_start_ms=90, pre_roll_ms=300, end_silence_ms=480, min_speech_ms=150, max_utterance_ms=3000)
+CFG = VadConfig(
+    frame_ms=30, speech_start_ms=90, pre_roll_ms=300, end_silence_ms=480, min_speech_ms=150, max_utterance_ms=3000
+)
 
 
 def feed(seg: Segmenter[int], pattern: str, ms: float = 30) -> list:

@@ -11,9 +11,9 @@ from babi.asr import AsrConfig, AsrMode, Recognizer
 from babi.audio import PcmBufferSource
 from babi.audio.cleanup import CleanupConfig
 from babi.audio.synthetic import silence
-from babi.vad import VadConfig
-from babi.errors import ConfigError
 from babi.config import Config, parse_config
+from babi.errors import ConfigError
+from babi.vad import VadConfig
 from babi.voice import DEFAULT_COMMANDS, Heard, VoiceFrontEnd
 
 from .support import Collector, clip, contains_command, needs_espeak, word_overlap
@@ -40,8 +40,12 @@ async def hear(
     front = VoiceFrontEnd(
         PcmBufferSource(pcm, frame_ms=frame_ms),
         vad,
-        AsrConfig(model_path=model_path, mode=mode, early_commit_ms=early_commit_ms,
-                  command_end_silence_ms=command_end_silence_ms),
+        AsrConfig(
+            model_path=model_path,
+            mode=mode,
+            early_commit_ms=early_commit_ms,
+            command_end_silence_ms=command_end_silence_ms,
+        ),
         commands=DEFAULT_COMMANDS,
         on_heard=got,
         is_speaking=is_speaking,
@@ -54,7 +58,7 @@ async def hear(
 
 async def test_commands_are_recognized_across_voices_and_noise(model_path: Path) -> None:
     commands = ("open", "close", "come on", "dance", "sing")
-    hits = {c: 0 for c in commands}
+    hits = dict.fromkeys(commands, 0)
     misses = []
     async with Recognizer(AsrConfig(model_path=model_path), list(DEFAULT_COMMANDS)) as rec:
         for seed, (snr_db, (voice, rate), command) in enumerate(
