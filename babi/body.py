@@ -12,6 +12,7 @@ from babi.link import Backoff, LinkSupervisor
 from babi.motions import MotionLibrary
 from babi.scheduler import MotionRun, MotionScheduler, Policy, SchedulerConfig
 from babi.speech.player import AudioPlayer
+from babi.tasks import Spawn, spawn_task
 from babi.transport import Transport
 
 TransportFactory = Any
@@ -29,12 +30,13 @@ class Body:
         scheduler_config: SchedulerConfig | None = None,
         backoff: Backoff | None = None,
         rng: random.Random | None = None,
+        spawn: Spawn = spawn_task,
     ) -> None:
         self.transport = transport
         self.motions = motions
         self.bus = bus
-        self.scheduler = MotionScheduler(transport, bus=bus, player=player, config=scheduler_config)
-        self.link = LinkSupervisor(transport, self.scheduler, bus, backoff=backoff, rng=rng)
+        self.scheduler = MotionScheduler(transport, bus=bus, player=player, config=scheduler_config, spawn=spawn)
+        self.link = LinkSupervisor(transport, self.scheduler, bus, backoff=backoff, rng=rng, spawn=spawn)
 
     async def start(self) -> None:
         await self.scheduler.start()
@@ -54,8 +56,10 @@ class Body:
     def busy(self) -> bool:
         return self.scheduler.current is not None or self.scheduler.queued > 0
 
-    async def play_motion(self, name: str) -> MotionRun:
-        return await self.scheduler.play(self.motions[name])
+    async def play_motion(self, name: str, *, preempt: bool | None = None) -> MotionRun:
+        """`preempt` True aborts the playing motion, False queues behind it, None: ``motion.policy``."""
+        policy = None if preempt is None else (Policy.PREEMPT if preempt else Policy.QUEUE)
+        return await self.scheduler.play(self.motions[name], policy=policy)
 
     async def stop_motion(self) -> None:
         await self.scheduler.stop()

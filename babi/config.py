@@ -19,11 +19,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from babi.asr import AsrConfig
+from babi.voice.asr import AsrConfig
 from babi.chat.backend import ChatConfig
 from babi.errors import ConfigError
 from babi.speech.engines import AudioConfig, SpeechConfig
-from babi.vad import VadConfig
+from babi.voice.vad import VadConfig
 
 
 @dataclass(frozen=True)
@@ -88,15 +88,12 @@ class LinkSection:
     backoff_max_s: float = 30.0
     backoff_jitter: float = 0.2
     """Each wait is scaled by a random factor in [1 - jitter, 1 + jitter]."""
-    when_disconnected: Literal["refuse", "queue"] = "refuse"
-    """refuse: a command while the body is away gets "my body is not connected"."""
 
     def __post_init__(self) -> None:
         _positive("transport.link.backoff_initial_s", self.backoff_initial_s)
         _positive("transport.link.backoff_max_s", self.backoff_max_s)
         if not 0 <= self.backoff_jitter < 1:
             raise ConfigError(f"transport.link.backoff_jitter must be in [0, 1), got {self.backoff_jitter}")
-        _one_of("transport.link.when_disconnected", self.when_disconnected, ("refuse", "queue"))
 
 
 @dataclass(frozen=True)
@@ -175,7 +172,7 @@ class VoiceConfig:
     @property
     def cleanup(self) -> Any:
         """What `VoiceFrontEnd(cleanup=...)` takes."""
-        from babi.audio.cleanup import CleanupConfig
+        from babi.voice.cleanup import CleanupConfig
 
         return CleanupConfig(self.noise_suppression, self.auto_gain_dbfs)
 

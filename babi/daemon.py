@@ -24,22 +24,22 @@ from babi.body import Body, backoff, scheduler_config
 from babi.chat.backend import ChatBackend
 from babi.chat.registry import create_backend
 from babi.config import Config, socket_path
-from babi.control import ControlServer, require_str
+from babi.control import ControlServer, Handler, require_str
 from babi.errors import BabiError, ConfigError
 from babi.events import EventBus
-from babi.face import EmotionTagger, FaceStage, design_motion_name
-from babi.intents import DEFAULT_COMMANDS, IntentMatcher, commands_from_config, merge_commands
+from babi.intents import DEFAULT_COMMANDS, IntentMatcher, command_phrases, commands_from_config, merge_commands
 from babi.motions import MotionLibrary
 from babi.notify import SystemdNotifier
-from babi.pipeline import BODY_NOT_CONNECTED, ChatStage, IntentStage, SpeechStage, Utterance
+from babi.pipeline import BODY_NOT_CONNECTED, ChatStage, FaceStage, IntentStage, Replier, SpeechStage
 from babi.plugins import PluginManager
 from babi.speech.engines import create_player, create_speaker, start_speaker
 from babi.speech.player import AudioPlayer
 from babi.speech.speaker import Speaker
+from babi.tasks import TaskSupervisor
 from babi.transport import Transport
 
 if TYPE_CHECKING:
-    from babi.listening import VoiceInput
+    from babi.voice.input import VoiceInput
 
 log = logging.getLogger(__name__)
 
@@ -65,7 +65,9 @@ class Daemon:
         self._speaker_override = speaker
         self._player_override = player
         self._emulator_log = emulator_log
-        self._tasks: list[asyncio.Task[None]] = []
+        self.tasks = TaskSupervisor(on_failure=self._task_failed)
+        self.exit_code = 0
+        """Non-zero when a long-lived task died: `babi run` exits with it."""
         self._closers: list[Callable[[], Any]] = []
         self.started_at = time.time()
         self.body: Body | None = None
@@ -93,7 +95,11 @@ class Daemon:
             settings=config.plugins,
             disabled=config.daemon.disabled_plugins,
         )
-        motions, matcher = self._motions_and_commands()
+        motions = self._motions()
+        if config.face.enabled:
+            self.face = FaceStage(config.face, self.bus)
+            self.face.load(motions)
+        matcher = self._matcher(motions)
         speaker = self._speaker_override or await start_speaker(create_speaker(config.speech))
         self._closers.append(speaker.stop)
         transport = self._transport_override or self._make_transport()
@@ -104,51 +110,48 @@ class Daemon:
             player=self._player_override or create_player(config.audio),
             scheduler_config=scheduler_config(config),
             backoff=backoff(config),
+            spawn=self.tasks.spawn,
         )
         await self.body.start()
         self._closers.append(self.body.close)
         self.speech = SpeechStage(speaker, self.bus)
         self._closers.append(self.speech.interrupt)
-        self._spawn(self.speech.run(), "speech")
-        chat = self._chat_stage()
+        replier = Replier(self.speech, self.bus)
+        chat = ChatStage(
+            self._chat_backend(),
+            replier,
+            self.body,
+            skills=self.plugins.registry.skills,
+            emotions=self.face,
+            history_turns=config.chat.history_turns,
+            maxsize=max(1, config.daemon.max_pending // 2),
+        )
         self.intents = IntentStage(
             matcher,
             motions,
             self.body,
             self.speech,
             chat,
+            replier,
             self.bus,
             language=config.daemon.language,
             maxsize=config.daemon.max_pending,
-            tag_emotion=EmotionTagger(extra=config.face.lexicon).tag if self.face else (lambda text: None),
-            emotion_motion=self._emotion_motion,
         )
-        self._spawn(chat.run(), "chat")
-        self._spawn(self.intents.run(), "intents")
+        self.tasks.spawn(self.speech.run(), "speech")
+        self.tasks.spawn(chat.run(), "chat")
+        self.tasks.spawn(self.intents.run(), "intents")
         if self.face is not None:
-            self.face.start()
-            self._closers.append(_sync_closer(self.face.stop))
-            self._spawn(self.face.run(), "face")
-        self.command_phrases = [p for c in matcher.commands for p in c.phrases.get(config.daemon.language, ())]
+            self.tasks.spawn(self.face.run(), "face")
+        self.command_phrases = list(command_phrases(matcher.commands, config.daemon.language))
         if config.voice.input == "mic":
-            from babi.listening import VoiceInput
+            from babi.voice.input import VoiceInput
 
             self.voice = VoiceInput(
                 config.voice, self.intents, self.bus, commands=self.command_phrases, is_speaking=self._is_speaking
             )
-            self._spawn(self.voice.run(), "voice")
+            self.tasks.spawn(self.voice.run(), "voice")
 
-        self.control = ControlServer(
-            self.socket_path,
-            {
-                "say": self._on_say,
-                "stop": self._on_stop,
-                "status": self._on_status,
-                "motion": self._on_motion,
-                "listen": self._on_listen,
-            },
-            group=config.daemon.socket_group,
-        )
+        self.control = ControlServer(self.socket_path, self.handlers(), group=config.daemon.socket_group)
         await self.control.start()
         await self.notifier.ready(status=f"listening on {self.socket_path}")
         log.info(
@@ -160,17 +163,28 @@ class Daemon:
             getattr(self.chat_backend, "name", "?"),
         )
 
-    def _motions_and_commands(self) -> tuple[MotionLibrary, IntentMatcher]:
-        """Built-in motions < plugins' < config's files < designed emotions; then the commands,
-        each checked to play a motion that exists, before anything moves."""
-        config = self.config
+    def handlers(self) -> dict[str, Handler]:
+        """The daemon's requests by type; the control socket (and any other front door) serves these."""
+        return {
+            "say": self._on_say,
+            "stop": self._on_stop,
+            "status": self._on_status,
+            "motion": self._on_motion,
+            "listen": self._on_listen,
+        }
+
+    def _motions(self) -> MotionLibrary:
+        """Built-in motions < plugins' < config's files (< designed emotions, added by the face)."""
         motions = MotionLibrary.builtin()
         self.plugins.add_motions_to(motions)
-        for path in config.motion.files:
-            motions.load_file(config.resolve(path))
-        if config.face.enabled:
-            self.face = FaceStage(config.face, self.bus)
-            self.face.load(motions)
+        for path in self.config.motion.files:
+            motions.load_file(self.config.resolve(path))
+        return motions
+
+    def _matcher(self, motions: MotionLibrary) -> IntentMatcher:
+        """Built-in < plugins' < config's commands, each checked to play a motion that exists
+        before anything moves."""
+        config = self.config
         commands = merge_commands(
             DEFAULT_COMMANDS,
             self.plugins.registry.commands,
@@ -182,21 +196,14 @@ class Daemon:
                     motions[command.motion]
                 except BabiError as exc:
                     raise ConfigError(f"command {command.name!r} plays an unknown motion: {exc}") from None
-        return motions, IntentMatcher(commands, language=config.daemon.language)
+        return IntentMatcher(commands, language=config.daemon.language)
 
-    def _chat_stage(self) -> ChatStage:
-        config = self.config
-        http = httpx.AsyncClient(timeout=config.chat.timeout_s)
+    def _chat_backend(self) -> ChatBackend:
+        http = httpx.AsyncClient(timeout=self.config.chat.timeout_s)
         self._closers.append(http.aclose)
-        self.chat_backend = create_backend(config.chat, http)
-        self._closers.append(self.chat_backend.aclose)
-        return ChatStage(
-            self.chat_backend,
-            skills=self.plugins.registry.skills,
-            history_turns=config.chat.history_turns,
-            on_reply=self._on_chat_answer,
-            maxsize=max(1, config.daemon.max_pending // 2),
-        )
+        self.chat_backend = backend = create_backend(self.config.chat, http)
+        self._closers.append(backend.aclose)
+        return backend
 
     async def close(self) -> None:
         """No new requests, then the stages, then the parts in reverse order of start (the
@@ -204,10 +211,7 @@ class Daemon:
         await self.notifier.stopping()
         if self.control is not None:
             await self.control.close()
-        for task in self._tasks:
-            task.cancel()
-        await asyncio.gather(*self._tasks, return_exceptions=True)
-        self._tasks.clear()
+        await self.tasks.close()
         for closer in reversed(self._closers):
             try:
                 await closer()
@@ -236,20 +240,10 @@ class Daemon:
         if shutdown is not None:
             shutdown.set()
 
-    def _spawn(self, coro: Any, name: str) -> None:
-        task = asyncio.create_task(coro, name=f"babi-{name}")
-        task.add_done_callback(self._stage_ended)
-        self._tasks.append(task)
-
-    def _stage_ended(self, task: asyncio.Task[None]) -> None:
-        if task.cancelled():
-            return
-        exc = task.exception()
-        if exc is not None:
-            log.critical(
-                "stage %s died: %r; shutting down so systemd can restart babi", task.get_name(), exc, exc_info=exc
-            )
-            self.request_shutdown()
+    def _task_failed(self, name: str, exc: BaseException) -> None:
+        log.critical("shutting down after %s died, so that systemd can restart babi", name)
+        self.exit_code = 1
+        self.request_shutdown()
 
     def _make_transport(self) -> Transport:
         config = self.config
@@ -289,15 +283,11 @@ class Daemon:
             self._closers.insert(0, _sync_closer(frame_log.close))
         return EmulatorTransport(Emulator(watchdog_s=config.emulator.watchdog_s, log=frame_log))
 
-    async def _on_chat_answer(self, utterance: Utterance, text: str) -> None:
-        assert self.intents is not None
-        await self.intents.answer_chat(utterance, text)
-
     def _is_speaking(self) -> bool:
         return self.speech is not None and self.speech.speaking is not None
 
     async def _on_listen(self, request: dict[str, Any]) -> dict[str, Any]:
-        from babi.listening import listen_file
+        from babi.voice.input import listen_file
 
         assert self.intents is not None
         path = Path(require_str(request, "path", max_len=4096))
@@ -311,11 +301,6 @@ class Daemon:
             is_speaking=self._is_speaking,
         )
         return {"utterances": records}
-
-    def _emotion_motion(self, emotion: str) -> str | None:
-        if self.face is None or not self.config.face.play_motion or emotion not in self.face.designs:
-            return None
-        return design_motion_name(emotion)
 
     # --- control requests -------------------------------------------------------------
 
@@ -331,8 +316,8 @@ class Daemon:
         return reply.as_dict()
 
     async def _on_stop(self, request: dict[str, Any]) -> dict[str, Any]:
-        assert self.body is not None and self.speech is not None
-        await asyncio.gather(self.body.stop_motion(), self.speech.interrupt())
+        assert self.intents is not None
+        await self.intents.stop()
         return {"stopped": True}
 
     async def _on_motion(self, request: dict[str, Any]) -> dict[str, Any]:

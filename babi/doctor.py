@@ -49,7 +49,7 @@ def _user_groups() -> set[str]:
 
 
 async def check_model(config: Config) -> Finding:
-    from babi.models import resolve_model_path
+    from babi.voice.model import resolve_model_path
 
     asr = config.voice.get("asr", {}) if isinstance(config.voice.get("asr", {}), dict) else {}
     try:
@@ -60,7 +60,7 @@ async def check_model(config: Config) -> Finding:
 
 
 async def check_microphone(config: Config) -> Finding:
-    from babi.audio.microphone import import_sounddevice, input_devices
+    from babi.voice.capture.microphone import import_sounddevice, input_devices
 
     try:
         sd = import_sounddevice()
@@ -159,7 +159,9 @@ async def check_transport(config: Config, port: str | None = None) -> Finding:
             await transport.close()
         return Finding("body", True, f"serial {path} opens at {config.transport.serial.baudrate} baud")
     if kind == "ble":
-        from babi.transport.ble import BleakScanner, ble_config, bluetooth_error
+        from bleak import BleakScanner
+
+        from babi.transport.ble import ble_config, bluetooth_error
 
         try:
             ble = ble_config(config.transport.ble)

@@ -63,3 +63,7 @@ class ChatError(BabiError):
 
 class SpeechError(BabiError):
     """A speech engine or audio player cannot run (no espeak-ng, no pyttsx3 driver, no player)."""
+
+
+class BusyError(BabiError):
+    """A bounded queue is full: the request is refused at the entry instead of waiting without end."""

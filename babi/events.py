@@ -1,6 +1,7 @@
-"""The typed event bus that stages and observers (face, logs, tests) share.
+"""The typed event bus that stages and observers (face, logs, tests) share, and every event.
 
-Events are small frozen dataclasses. Publishing never blocks and never fails because of an
+Events are small frozen dataclasses, all defined here so one file lists what can be seen on
+the bus: an utterance heard, its intent, the reply, speaking, the face, motion, the link. Publishing never blocks and never fails because of an
 observer: a slow subscriber's bounded queue drops its oldest event (and counts the drop),
 a raising callback is logged and kept.
 """
@@ -72,6 +73,50 @@ class LinkStateChanged(Event):
 class ChipNotification(Event):
     transport: str
     data: bytes
+
+
+# --- dialogue -----------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class UtteranceHeard(Event):
+    text: str
+    source: str
+    """Where it came from: ``socket``, ``voice``, ``web``, ..."""
+
+
+@dataclass(frozen=True, slots=True)
+class IntentMatched(Event):
+    text: str
+    kind: str
+    """``command`` or ``chat``."""
+    command: str | None
+
+
+@dataclass(frozen=True, slots=True)
+class ReplyReady(Event):
+    text: str
+    intent: str
+    command: str | None
+    motion: str | None
+    emotion: str | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class SpeakingStarted(Event):
+    text: str
+
+
+@dataclass(frozen=True, slots=True)
+class SpeakingFinished(Event):
+    text: str
+    interrupted: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class FaceChanged(Event):
+    emotion: str
+    speaking: bool
 
 
 E = TypeVar("E", bound=Event)

@@ -24,6 +24,7 @@ __all__ = [
     "Command",
     "Intent",
     "IntentMatcher",
+    "command_phrases",
     "commands_from_config",
     "merge_commands",
     "normalize_text",
@@ -69,16 +70,16 @@ class Command:
     """One entry of the command list (config ``commands.<name>``).
 
     `phrases` and `replies` are per language code ("en", "zh"). `motion` names a motion
-    of the library (None: the command only answers). `preempt`: the command aborts a
-    running motion instead of waiting for it to end. `stop` marks the stop command, which
-    always aborts motion and speech whatever `preempt` says.
+    of the library (None: the command only answers). `preempt`: True aborts a running
+    motion, False waits for it to end (queues), None follows ``motion.policy``. `stop`
+    marks the stop command, which always aborts motion and speech.
     """
 
     name: str
     phrases: Mapping[str, tuple[str, ...]]
     replies: Mapping[str, str] = field(default_factory=dict)
     motion: str | None = None
-    preempt: bool = True
+    preempt: bool | None = None
     stop: bool = False
 
     def __post_init__(self) -> None:
@@ -93,7 +94,8 @@ class Command:
 
     @property
     def preempts(self) -> bool:
-        return self.preempt or self.stop
+        """Aborts a running motion whatever ``motion.policy`` says."""
+        return self.stop or self.preempt is True
 
     def reply(self, language: str = "en") -> str | None:
         """The prepared answer in `language`, else in English, else None (silent command)."""
@@ -132,7 +134,7 @@ def _cmd(
     stop: bool = False,
 ) -> Command:
     replies = {k: v for k, v in (("en", reply_en), ("zh", reply_zh)) if v}
-    return Command(name, {"en": tuple(en), "zh": tuple(zh)}, replies, motion, True, stop)
+    return Command(name, {"en": tuple(en), "zh": tuple(zh)}, replies, motion, None, stop)
 
 
 DEFAULT_COMMANDS: list[Command] = [
@@ -145,6 +147,14 @@ DEFAULT_COMMANDS: list[Command] = [
     _cmd("rotate", ["rotate", "turn around", "spin"], ["转圈"], "rotation"),
     _cmd("stop", ["stop"], ["停"], None, stop=True),
 ]
+
+
+def command_phrases(commands: Iterable[Command] | None = None, language: str = "en") -> tuple[str, ...]:
+    """Every phrase of `commands` (the built-in list by default) in `language`, normalised,
+    in order and without repeats: what the speech recognizer's grammar is made of."""
+    commands = DEFAULT_COMMANDS if commands is None else commands
+    phrases = (normalize_text(p) for c in commands for p in c.phrases.get(language, ()))
+    return tuple(dict.fromkeys(p for p in phrases if p))
 
 
 class IntentMatcher:

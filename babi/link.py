@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from babi.errors import TransportError
 from babi.events import EventBus, LinkStateChanged
 from babi.scheduler import MotionScheduler
+from babi.tasks import Spawn, spawn_task
 from babi.transport import Transport
 
 log = logging.getLogger(__name__)
@@ -51,6 +52,7 @@ class LinkSupervisor:
         *,
         backoff: Backoff | None = None,
         rng: random.Random | None = None,
+        spawn: Spawn = spawn_task,
     ) -> None:
         self.transport = transport
         self.scheduler = scheduler
@@ -64,6 +66,7 @@ class LinkSupervisor:
         self.connected_event = asyncio.Event()
         self._lost = asyncio.Event()
         self._task: asyncio.Task[None] | None = None
+        self._spawn = spawn
 
     @property
     def connected(self) -> bool:
@@ -71,15 +74,12 @@ class LinkSupervisor:
 
     async def start(self) -> None:
         self.transport.set_lost_callback(self._on_lost)
-        self._task = asyncio.create_task(self._run(), name="babi-link")
+        self._task = self._spawn(self._run(), "link")
 
     async def close(self) -> None:
         if self._task is not None:
             self._task.cancel()
-            try:
-                await self._task
-            except asyncio.CancelledError:
-                pass
+            await asyncio.wait({self._task})
             self._task = None
         self.transport.set_lost_callback(None)
         try:
@@ -127,7 +127,10 @@ class LinkSupervisor:
             self._set(LinkState.CONNECTING, self.detail if not first else "")
             try:
                 await self.transport.open()
-            except TransportError as exc:
+            except Exception as exc:
+                if not isinstance(exc, TransportError) and self.attempts == 0:
+                    # A plugin transport's bug must not end supervision: say so loudly, retry.
+                    log.error("transport %s failed to open with %r", self.transport.name, exc, exc_info=exc)
                 delay = self.backoff.delay(self.attempts, self.rng)
                 self.attempts += 1
                 if self.attempts == 1 or self.attempts % 10 == 0:

@@ -22,6 +22,7 @@ from babi.events import CodeSent, EventBus, MotionAborted, MotionFinished, Motio
 from babi.motions import Motion
 from babi.protocol import STOP, MotorCode
 from babi.speech.player import AudioPlayer, NullPlayer
+from babi.tasks import Spawn, spawn_task
 from babi.transport import Transport
 
 log = logging.getLogger(__name__)
@@ -89,6 +90,7 @@ class MotionScheduler:
         bus: EventBus | None = None,
         player: AudioPlayer | None = None,
         config: SchedulerConfig | None = None,
+        spawn: Spawn = spawn_task,
     ) -> None:
         self.transport = transport
         self.bus = bus or EventBus()
@@ -101,12 +103,13 @@ class MotionScheduler:
         self._send_lock = asyncio.Lock()
         self._ids = itertools.count(1)
         self.last_code: MotorCode | None = None
+        self._spawn = spawn
 
     # --- lifecycle --------------------------------------------------------------------
 
     async def start(self) -> None:
         if self._worker is None:
-            self._worker = asyncio.create_task(self._work(), name="babi-scheduler")
+            self._worker = self._spawn(self._work(), "scheduler")
 
     async def close(self) -> None:
         """Abort everything, leave the motors stopped and end the worker."""

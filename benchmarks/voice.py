@@ -34,13 +34,14 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from babi.asr import AsrConfig, Recognizer
-from babi.audio import PcmBufferSource
-from babi.audio.cleanup import CleanupConfig
-from babi.audio.source import AudioFrame, float_to_pcm16
-from babi.audio.synthetic import Clip, make_clip, silence
-from babi.vad import VadConfig
-from babi.voice import DEFAULT_COMMANDS, Heard, VoiceFrontEnd
+from babi.voice.asr import AsrConfig, Recognizer
+from babi.voice.capture import PcmBufferSource
+from babi.voice.cleanup import CleanupConfig
+from babi.voice.capture.source import AudioFrame, float_to_pcm16
+from tests.support.clips import Clip, make_clip, silence
+from babi.voice.vad import VadConfig
+from babi.intents import command_phrases
+from babi.voice.frontend import Heard, VoiceFrontEnd
 
 COMMANDS = ["open", "close", "come on", "dance", "sing"]
 CHAT = [
@@ -82,7 +83,7 @@ class Result:
 
     @property
     def false_command(self) -> bool:
-        return any(_contains(h, c) for h in self.heard for c in DEFAULT_COMMANDS)
+        return any(_contains(h, c) for h in self.heard for c in command_phrases())
 
 
 def _contains(text: str, phrase: str) -> bool:
@@ -210,7 +211,7 @@ async def measure(
     cpu0 = time.process_time()
     wall0 = time.perf_counter()
     front = VoiceFrontEnd(
-        source, vad, asr, commands=DEFAULT_COMMANDS, on_heard=handle, recognizer=recognizer, cleanup=cleanup
+        source, vad, asr, commands=command_phrases(), on_heard=handle, recognizer=recognizer, cleanup=cleanup
     )
     await front.run()
     advance(float("inf"))
@@ -359,7 +360,7 @@ def plot(results: list[Result], path: Path) -> None:
 
 async def run(args: argparse.Namespace, on_heard: HeardHook | None = None) -> dict[str, Any]:
     rss_before = rss_mb()
-    phrases = list(DEFAULT_COMMANDS)
+    phrases = list(command_phrases())
     asr = AsrConfig(
         early_commit_ms=args.early_commit_ms,
         early_commit_silence_ms=args.early_commit_silence_ms,
@@ -470,7 +471,7 @@ async def run_with_daemon(args: argparse.Namespace) -> dict[str, Any]:
 
     from babi.config import parse_config
     from babi.daemon import Daemon
-    from babi.listening import hear
+    from babi.voice.input import hear
 
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "frames.jsonl"

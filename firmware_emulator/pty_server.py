@@ -108,8 +108,7 @@ class PtyServer:
         """Stop serving; the emulator is left at the close time. Safe to call twice."""
         if self._ticker is not None:
             self._ticker.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await self._ticker
+            await asyncio.wait({self._ticker})
             self._ticker = None
         if self._master is not None and self._loop is not None:
             self._loop.remove_reader(self._master)

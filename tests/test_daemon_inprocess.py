@@ -11,7 +11,7 @@ from babi.client import request
 from babi.config import parse_config
 from babi.daemon import Daemon
 from babi.events import CodeSent, MotionAborted, MotionStarted
-from babi.pipeline import SpeakingFinished, SpeakingStarted
+from babi.events import SpeakingFinished, SpeakingStarted
 from babi.speech.player import RecordingPlayer
 from babi.transport.emulator import EmulatorTransport
 from firmware_emulator.emulator import Emulator

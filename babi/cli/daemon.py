@@ -67,7 +67,7 @@ def _run(args: argparse.Namespace) -> int:
         config = dataclasses.replace(config, transport=transport)
     daemon = Daemon(config, socket=socket_path(config, args.socket), emulator_log=args.emulator_log)
     asyncio.run(daemon.run())
-    return 0
+    return daemon.exit_code
 
 
 def _call(args: argparse.Namespace, payload: dict, *, check: bool = True) -> dict:

@@ -16,11 +16,13 @@ import wave
 from pathlib import Path
 from typing import TextIO
 
-from babi.asr import AsrConfig, AsrMode
-from babi.audio import AudioSource, MicrophoneSource, RawPcmSource, WavFileSource
+from babi.voice.asr import AsrConfig, AsrMode
+from babi.voice.capture import AudioSource, MicrophoneSource, RawPcmSource, WavFileSource
 from babi.errors import BabiError
-from babi.vad import VadConfig
-from babi.voice import DEFAULT_COMMANDS, Heard, UtteranceHandler, UtteranceRecord, VoiceFrontEnd, record_from
+from babi.voice.vad import VadConfig
+from babi.intents import command_phrases
+from babi.voice.frontend import Heard, VoiceFrontEnd
+from babi.voice.record import UtteranceHandler, UtteranceRecord, record_from
 
 
 def standalone_handler(*, paced: bool) -> UtteranceHandler:
@@ -116,7 +118,7 @@ def _run(args: argparse.Namespace) -> int:
         early_commit_ms=args.early_commit_ms,
         early_commit_silence_ms=args.early_commit_silence_ms,
     )
-    commands = [c.strip() for c in args.commands.split(",")] if args.commands else list(DEFAULT_COMMANDS)
+    commands = [c.strip() for c in args.commands.split(",")] if args.commands else list(command_phrases())
     source, paced = _source(args, vad.frame_ms)
     asyncio.run(
         listen(

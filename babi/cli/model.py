@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from babi import models
+from babi.voice import model as models
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -48,7 +48,9 @@ def _download(args: argparse.Namespace) -> int:
 
     root = Path(args.dir).expanduser() if args.dir else None
     progress = not args.no_progress and sys.stderr.isatty()
-    path = models.download(args.lang, source=args.source, root=root, progress=progress)
+    from babi.voice.download import download
+
+    path = download(args.lang, source=args.source, root=root, progress=progress)
     print(path)
     return 0
 

@@ -1,7 +1,8 @@
 """Helpers for the voice tests: the real vosk model and espeak-ng speech clips.
 
-Tests that need the model skip with the command that installs it; CI runs
-``scripts/fetch-vosk-model`` first, so there they run.
+Tests that need the model take the `model_path` fixture (or the `needs_model` mark, which
+uses it): it skips with the command that installs the model, or fails when
+``BABI_REQUIRE_MODEL`` is set, as scripts/test (CI) sets it.
 """
 
 from __future__ import annotations
@@ -12,9 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from babi.audio.synthetic import Clip, espeak_available, make_clip
+from tests.support.clips import Clip, espeak_available, make_clip
 from babi.errors import ModelError
-from babi.models import resolve_model_path
+from babi.voice.model import resolve_model_path
 
 
 def _model() -> Path | None:
@@ -28,10 +29,8 @@ MODEL = _model()
 REQUIRED = bool(os.environ.get("BABI_REQUIRE_MODEL"))
 """Set by scripts/test (CI): there a missing model fails the voice tests instead of skipping them."""
 
-needs_model = pytest.mark.skipif(
-    MODEL is None and not REQUIRED,
-    reason="no vosk model installed: run `scripts/fetch-vosk-model` (babi model download en)",
-)
+needs_model = pytest.mark.usefixtures("model_path")
+"""Skips without the model, fails without it when BABI_REQUIRE_MODEL is set (tests/voice/conftest.py)."""
 needs_espeak = pytest.mark.skipif(not espeak_available(), reason="espeak-ng is not installed (apt install espeak-ng)")
 
 

@@ -8,13 +8,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from babi.asr import AsrConfig, Recognizer
-from babi.audio import PcmBufferSource
-from babi.audio.cleanup import CHUNK_BYTES, AudioCleaner, CleanupConfig
-from babi.audio.source import AudioFrame
+from babi.voice.asr import AsrConfig, Recognizer
+from babi.voice.capture import PcmBufferSource
+from babi.voice.cleanup import CHUNK_BYTES, AudioCleaner, CleanupConfig
+from babi.voice.capture.source import AudioFrame
 from babi.config import parse_config
 from babi.errors import AudioError, ConfigError
-from babi.voice import DEFAULT_COMMANDS, VoiceFrontEnd
+from babi.intents import command_phrases
+from babi.voice.frontend import VoiceFrontEnd
 
 from .support import Collector, clip, contains_command, needs_espeak
 
@@ -110,7 +111,7 @@ async def test_the_front_end_hears_commands_in_10_db_noise_it_missed_without_cle
         for voice, rate, seed in (("en-gb", 170, 1), ("en-gb", 170, 3), ("en+f3", 140, 2), ("en+f3", 140, 3))
     ]
     hits = {}
-    async with Recognizer(AsrConfig(model_path=model_path), list(DEFAULT_COMMANDS)) as rec:
+    async with Recognizer(AsrConfig(model_path=model_path), list(command_phrases())) as rec:
         for level in (0, 4):
             hits[level] = 0
             for c in clips:

@@ -13,13 +13,14 @@ import numpy as np
 import pytest
 import soxr
 
-from babi.asr import AsrConfig
-from babi.audio import PcmBufferSource
+from babi.voice.asr import AsrConfig
+from babi.voice.capture import PcmBufferSource
 from babi.cli.listen import UtteranceRecord, listen, standalone_handler
-from babi.vad import VadConfig
-from babi.voice import DEFAULT_COMMANDS, Heard
+from babi.voice.vad import VadConfig
+from babi.intents import command_phrases
+from babi.voice.frontend import Heard
 
-from .support import MODEL, clip, needs_espeak
+from .support import MODEL, clip, needs_espeak, needs_model
 
 REPO = Path(__file__).resolve().parents[2]
 pytestmark = needs_espeak
@@ -50,7 +51,7 @@ def speech_wav(tmp_path: Path) -> Path:
     return path
 
 
-@pytest.mark.skipif(MODEL is None, reason="no vosk model installed: run `scripts/fetch-vosk-model`")
+@needs_model
 def test_listen_file_prints_one_json_record_per_utterance(speech_wav: Path) -> None:
     out = babi("listen", str(speech_wav), "--standalone", "--fast", "--json")
     assert out.returncode == 0, out.stderr.decode()
@@ -62,7 +63,7 @@ def test_listen_file_prints_one_json_record_per_utterance(speech_wav: Path) -> N
     assert set(records[0]) >= {"text", "mode", "early_commit", "speech_start_s", "speech_end_s", "final_after_ms"}
 
 
-@pytest.mark.skipif(MODEL is None, reason="no vosk model installed: run `scripts/fetch-vosk-model`")
+@needs_model
 def test_listen_raw_pcm_on_stdin_at_8k() -> None:
     x = np.frombuffer(clip("close").pcm, "<i2").astype(np.float32) / 32768
     raw = (soxr.resample(x, 16000, 8000) * 32767).astype("<i2").tobytes()
@@ -101,7 +102,7 @@ def test_listen_without_a_model_prints_the_fix(tmp_path: Path, speech_wav: Path)
     assert out.returncode == 1 and b"run `babi model download en`" in out.stderr
 
 
-@pytest.mark.skipif(MODEL is None, reason="no vosk model installed: run `scripts/fetch-vosk-model`")
+@needs_model
 async def test_the_handler_is_injectable() -> None:
     """What the daemon path does: its own handler fills the record's extra fields."""
     import io
@@ -110,7 +111,7 @@ async def test_the_handler_is_injectable() -> None:
 
     async def daemon_like(heard: Heard) -> UtteranceRecord:
         record = await base(heard)
-        record.extra["intent"] = heard.text if heard.text in DEFAULT_COMMANDS else "chat"
+        record.extra["intent"] = heard.text if heard.text in command_phrases() else "chat"
         return record
 
     out = io.StringIO()
@@ -119,7 +120,7 @@ async def test_the_handler_is_injectable() -> None:
         daemon_like,
         vad=VadConfig(),
         asr=AsrConfig(model_path=MODEL),
-        commands=list(DEFAULT_COMMANDS),
+        commands=list(command_phrases()),
         out=out,
         as_json=True,
     )

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from babi.audio.source import SAMPLE_RATE
+from babi.voice.capture.source import SAMPLE_RATE
 from tests.conftest import babi
 
 from .support import clip, needs_espeak, needs_model

@@ -7,14 +7,15 @@ from pathlib import Path
 
 import pytest
 
-from babi.asr import AsrConfig, AsrMode, Recognizer
-from babi.audio import PcmBufferSource
-from babi.audio.cleanup import CleanupConfig
-from babi.audio.synthetic import silence
+from babi.voice.asr import AsrConfig, AsrMode, Recognizer
+from babi.voice.capture import PcmBufferSource
+from babi.voice.cleanup import CleanupConfig
+from tests.support.clips import silence
 from babi.config import Config, parse_config
 from babi.errors import ConfigError
-from babi.vad import VadConfig
-from babi.voice import DEFAULT_COMMANDS, Heard, VoiceFrontEnd
+from babi.voice.vad import VadConfig
+from babi.intents import command_phrases
+from babi.voice.frontend import Heard, VoiceFrontEnd
 
 from .support import Collector, clip, contains_command, needs_espeak, word_overlap
 
@@ -46,7 +47,7 @@ async def hear(
             early_commit_ms=early_commit_ms,
             command_end_silence_ms=command_end_silence_ms,
         ),
-        commands=DEFAULT_COMMANDS,
+        commands=command_phrases(),
         on_heard=got,
         is_speaking=is_speaking,
         recognizer=recognizer,
@@ -60,7 +61,7 @@ async def test_commands_are_recognized_across_voices_and_noise(model_path: Path)
     commands = ("open", "close", "come on", "dance", "sing")
     hits = dict.fromkeys(commands, 0)
     misses = []
-    async with Recognizer(AsrConfig(model_path=model_path), list(DEFAULT_COMMANDS)) as rec:
+    async with Recognizer(AsrConfig(model_path=model_path), list(command_phrases())) as rec:
         for seed, (snr_db, (voice, rate), command) in enumerate(
             (s, v, c) for s in (None, 20.0) for v in VOICES for c in commands
         ):
@@ -89,7 +90,7 @@ async def test_chat_sentences_come_out_as_free_text(model_path: Path) -> None:
         assert h.mode is AsrMode.FREE and not h.early_commit
         overlaps.append(word_overlap(text, h.text))
         assert overlaps[-1] >= 0.4, h.text
-        assert not contains_command(h.text, DEFAULT_COMMANDS)
+        assert not contains_command(h.text, command_phrases())
     # Noise suppression (on by default) moves single sentences either way: en-gb "can I
     # chat with you" comes out as "much off with you", while the benchmark's 63 chat
     # sentences gain word overlap on average (docs/voice.md).

@@ -27,9 +27,10 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any, Self
 
-from babi.audio.source import SAMPLE_RATE
 from babi.errors import ConfigError, ModelError
-from babi.models import resolve_model_path
+from babi.intents import normalize_text
+from babi.voice.capture.source import SAMPLE_RATE
+from babi.voice.model import resolve_model_path
 
 log = logging.getLogger(__name__)
 
@@ -106,10 +107,6 @@ class Hypothesis:
         return not self.text
 
 
-def normalize(text: str) -> str:
-    return " ".join(text.lower().split())
-
-
 def strip_unk(text: str) -> str:
     return " ".join(w for w in text.split() if w != UNK)
 
@@ -181,11 +178,11 @@ class _Stream:
 
     def partial(self) -> str:
         current = json.loads(self.rec.PartialResult()).get("partial", "")
-        return normalize(" ".join([*self.segments, current]))
+        return " ".join(" ".join([*self.segments, current]).split())
 
     def final(self) -> str:
         self._keep(self.rec.FinalResult())
-        text = normalize(" ".join(self.segments))
+        text = " ".join(" ".join(self.segments).split())
         self.segments.clear()
         return text
 
@@ -219,7 +216,7 @@ class Recognizer:
 
     def __init__(self, config: AsrConfig, phrases: list[str]) -> None:
         self.config = config
-        self.phrases = tuple(dict.fromkeys(normalize(p) for p in phrases if normalize(p)))
+        self.phrases = tuple(dict.fromkeys(p for p in map(normalize_text, phrases) if p))
         if config.mode is not AsrMode.FREE and not self.phrases:
             raise ConfigError("grammar recognition needs at least one command phrase")
         self.stats = RecognizerStats()

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import soxr
 
-from babi.audio.source import SAMPLE_RATE, float_to_pcm16, to_float_mono
+from babi.voice.capture.source import SAMPLE_RATE, float_to_pcm16, to_float_mono
 from babi.errors import AudioError
 
 _ACTIVE_DBFS = -45.0

@@ -13,7 +13,8 @@ from typing import BinaryIO, Self
 import numpy as np
 import soxr
 
-from babi.audio.source import (
+from babi.errors import AudioError
+from babi.voice.capture.source import (
     SAMPLE_RATE,
     AudioFrame,
     Framer,
@@ -22,8 +23,7 @@ from babi.audio.source import (
     float_to_pcm16,
     to_float_mono,
 )
-from babi.audio.wav import iterate_pcm
-from babi.errors import AudioError
+from babi.voice.capture.wav import iterate_pcm
 
 _READ_SIZE = 4096
 

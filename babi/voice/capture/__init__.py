@@ -4,9 +4,9 @@ Every source is an `AudioSource`: entered with ``async with``, then iterated for
 `AudioFrame` objects of exactly ``frame_ms`` of audio each (the last one zero-padded).
 """
 
-from babi.audio.microphone import MicrophoneSource
-from babi.audio.pcm import PcmBufferSource, RawPcmSource
-from babi.audio.source import (
+from babi.voice.capture.microphone import MicrophoneSource
+from babi.voice.capture.pcm import PcmBufferSource, RawPcmSource
+from babi.voice.capture.source import (
     SAMPLE_RATE,
     SAMPLE_WIDTH,
     AudioFrame,
@@ -15,7 +15,7 @@ from babi.audio.source import (
     Pacer,
     frame_bytes,
 )
-from babi.audio.wav import WavFileSource, read_wav_16k
+from babi.voice.capture.wav import WavFileSource, read_wav_16k
 
 __all__ = [
     "SAMPLE_RATE",

@@ -1,6 +1,6 @@
 """The voice front end: audio source -> cleanup -> VAD -> vosk -> `Heard`, one utterance at a time.
 
-The cleanup stage (`babi.audio.cleanup`, WebRTC noise suppression) runs before the VAD
+The cleanup stage (`babi.voice.cleanup`, WebRTC noise suppression) runs before the VAD
 as well as the recognizer, so both hear the same cleaned audio (figures in docs/voice.md).
 
 Recognition only runs on speech: silence frames go to the VAD and nowhere else. A
@@ -18,25 +18,18 @@ microphone, so only a stop word gets through (barge-in); everything else is drop
 from __future__ import annotations
 
 import asyncio
-import json
 import logging
 from collections.abc import AsyncIterator, Awaitable, Callable, Sequence
-from dataclasses import asdict, dataclass, field
-from typing import Any
+from dataclasses import dataclass, field
 
-from babi.asr import AsrConfig, AsrMode, Hypothesis, Recognizer, command_in, normalize, strip_unk
-from babi.audio.cleanup import AudioCleaner, CleanupConfig
-from babi.audio.source import AudioFrame, AudioSource, Framer
-from babi.intents import DEFAULT_COMMANDS as BUILTIN_COMMANDS
-from babi.vad import End, EndReason, Segmenter, SpeechDetector, Start, VadConfig
+from babi.intents import command_phrases, normalize_text
+from babi.voice.asr import AsrConfig, AsrMode, Hypothesis, Recognizer, command_in, strip_unk
+from babi.voice.capture.source import AudioFrame, AudioSource, Framer
+from babi.voice.cleanup import AudioCleaner, CleanupConfig
+from babi.voice.vad import End, EndReason, Segmenter, SpeechDetector, Start, VadConfig
 
 log = logging.getLogger(__name__)
 
-DEFAULT_COMMANDS: tuple[str, ...] = tuple(
-    dict.fromkeys(phrase for command in BUILTIN_COMMANDS for phrase in command.phrases.get("en", ()))
-)
-"""The grammar for standalone use: the built-in command list's English phrases (the daemon
-passes its own list, with plugins' and config's commands)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -112,7 +105,7 @@ class VoiceFrontEnd:
         vad_config: VadConfig | None = None,
         asr_config: AsrConfig | None = None,
         *,
-        commands: Sequence[str] = DEFAULT_COMMANDS,
+        commands: Sequence[str] | None = None,
         on_heard: HeardHandler,
         is_speaking: Callable[[], bool] = lambda: False,
         stop_words: Sequence[str] = ("stop",),
@@ -122,8 +115,8 @@ class VoiceFrontEnd:
         self.source = source
         self.vad_config = vad_config or VadConfig()
         self.asr_config = asr_config or AsrConfig()
-        self.commands = tuple(normalize(c) for c in commands)
-        self.stop_words = tuple(normalize(s) for s in stop_words)
+        self.commands = command_phrases() if commands is None else tuple(map(normalize_text, commands))
+        self.stop_words = tuple(map(normalize_text, stop_words))
         self.on_heard = on_heard
         self.is_speaking = is_speaking
         self.stats = FrontEndStats()
@@ -155,10 +148,7 @@ class VoiceFrontEnd:
         finally:
             if not dispatcher.done():
                 dispatcher.cancel()
-                try:
-                    await dispatcher
-                except asyncio.CancelledError:
-                    pass
+                await asyncio.wait({dispatcher})
             if self._owns_recognizer:
                 self._recognizer = None
 
@@ -284,7 +274,7 @@ class VoiceFrontEnd:
         self, utt: _Utterance, text: str, hyp: Hypothesis, frame: AudioFrame, *, early: bool, end_reason: str
     ) -> None:
         loop = asyncio.get_running_loop()
-        text = strip_unk(normalize(text))
+        text = normalize_text(strip_unk(text))
         barge_in = utt.while_speaking or self.is_speaking()
         if barge_in:
             stop = next((w for w in self.stop_words if _contains_phrase(text, w)), None)
@@ -317,54 +307,3 @@ class VoiceFrontEnd:
 
 def _contains_phrase(text: str, phrase: str) -> bool:
     return f" {phrase} " in f" {text} "
-
-
-@dataclass(slots=True)
-class UtteranceRecord:
-    """One heard utterance as `babi listen` reports it."""
-
-    text: str
-    mode: str
-    early_commit: bool
-    speech_start_s: float
-    """Position in the audio, seconds."""
-    speech_end_s: float
-    final_after_ms: float
-    """Audio the recognizer needed past the end of speech before the text was final."""
-    latency_ms: float | None
-    """End of speech -> final text in wall time; None when the input was not paced."""
-    end_reason: str
-    barge_in: bool = False
-    extra: dict[str, Any] = field(default_factory=dict)
-    """Fields other handlers add (intent, reply, first code, ...)."""
-
-    def as_json(self) -> str:
-        return json.dumps(asdict(self), ensure_ascii=False)
-
-    def as_text(self) -> str:
-        timing = f"final {self.final_after_ms:.0f} ms of audio after end of speech"
-        if self.latency_ms is not None:
-            timing = f"final {self.latency_ms:.0f} ms after end of speech"
-        how = "early commit" if self.early_commit else self.end_reason
-        extra = "".join(f"  {k}={v}" for k, v in self.extra.items())
-        return (
-            f"[{self.speech_start_s:7.2f} - {self.speech_end_s:7.2f} s] {self.text!r}  "
-            f"({self.mode}, {how}, {timing}){extra}"
-        )
-
-
-UtteranceHandler = Callable[[Heard], Awaitable[UtteranceRecord]]
-
-
-def record_from(heard: Heard, *, paced: bool) -> UtteranceRecord:
-    return UtteranceRecord(
-        text=heard.text,
-        mode=heard.mode.value,
-        early_commit=heard.early_commit,
-        speech_start_s=round(heard.pos_speech_start, 3),
-        speech_end_s=round(heard.pos_speech_end, 3),
-        final_after_ms=round((heard.pos_final - heard.pos_speech_end) * 1000, 1),
-        latency_ms=round(heard.latency * 1000, 1) if paced else None,
-        end_reason=heard.end_reason,
-        barge_in=heard.barge_in,
-    )

@@ -27,7 +27,8 @@ from babi.cli import scan as scan_cli
 from babi.errors import ConfigError, LinkLostError, TransportError
 from babi.events import ChipNotification, EventBus
 from babi.protocol import MotorCode
-from babi.transport import Transport, ble
+from babi.transport import Transport
+from babi.transport.ble import discovery as ble_scan
 from babi.transport.ble import (
     HM10_CHARACTERISTIC_UUID,
     HM10_SERVICE_UUID,
@@ -39,10 +40,7 @@ from babi.transport.ble import (
     ble_config,
 )
 
-try:
-    from .fake_bleak import FakePeripheral, FakeRadio, Write, nus_services
-except ImportError:
-    from fake_bleak import FakePeripheral, FakeRadio, Write, nus_services  # type: ignore[no-redef]
+from .fake_bleak import FakePeripheral, FakeRadio, Write, nus_services
 
 ROBOT = "C8:FD:19:4A:0B:01"
 OTHER = "F0:0D:00:00:00:02"
@@ -550,7 +548,7 @@ def bus_without_bluez(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterat
 
 
 def test_real_bleak_with_a_bus_that_never_answers(tmp_path, monkeypatch):
-    monkeypatch.setattr(ble, "STACK_TIMEOUT_S", 0.3)
+    monkeypatch.setattr(ble_scan, "STACK_TIMEOUT_S", 0.3)
     transport = BleTransport(BleConfig(address=ROBOT, scan_timeout_s=0.5))
     with system_bus(tmp_path, monkeypatch, DEAF_POLICY):
         started = time.monotonic()

@@ -14,12 +14,12 @@ from pathlib import Path
 import pytest
 from aiohttp import web
 
-from babi import models
+from babi.voice import download, model
 from babi.cli import main as cli_main
 from babi.errors import ModelError
-from babi.models import MavenArtifact, ModelSpec
+from babi.voice.model import MavenArtifact, ModelSpec
 
-from .support import MODEL
+from .support import MODEL, needs_model
 
 FILES = {
     "am/final.mdl": b"acoustic model " * 1000,
@@ -103,7 +103,7 @@ def publish_maven(srv: Server, aar: bytes) -> str:
 
 async def test_official_download_checks_md5_and_unpacks(server: Server, tmp_path: Path) -> None:
     list_url = publish_official(server, zip_bytes(f"{SPEC.name}/", FILES))
-    path = await asyncio.to_thread(models.download_official, SPEC, tmp_path, list_url=list_url, progress=False)
+    path = await asyncio.to_thread(download.download_official, SPEC, tmp_path, list_url=list_url, progress=False)
     assert path == tmp_path / SPEC.name
     for rel, data in FILES.items():
         assert (path / rel).read_bytes() == data
@@ -121,7 +121,7 @@ async def test_official_download_refuses_a_corrupt_archive_and_keeps_the_old_mod
     kwargs = {"md5": "0" * 32} if bad == "md5" else {"size": len(archive) + 1}
     list_url = publish_official(server, archive, **kwargs)
     with pytest.raises(ModelError, match=bad):
-        await asyncio.to_thread(models.download_official, SPEC, tmp_path, list_url=list_url, progress=False)
+        await asyncio.to_thread(download.download_official, SPEC, tmp_path, list_url=list_url, progress=False)
     assert (old / "final.mdl").read_bytes() == b"old"
 
 
@@ -129,7 +129,7 @@ async def test_official_download_rejects_path_traversal(server: Server, tmp_path
     archive = zip_bytes(f"{SPEC.name}/", FILES, extra={f"{SPEC.name}/../../evil": b"x"})
     list_url = publish_official(server, archive)
     with pytest.raises(ModelError, match="unsafe path"):
-        await asyncio.to_thread(models.download_official, SPEC, tmp_path / "root", list_url=list_url, progress=False)
+        await asyncio.to_thread(download.download_official, SPEC, tmp_path / "root", list_url=list_url, progress=False)
     assert not (tmp_path / "evil").exists()
 
 
@@ -137,13 +137,13 @@ async def test_official_list_without_the_model_names_it(server: Server, tmp_path
     server.routes["/list.json"] = (200, b'[{"name": "vosk-model-other"}]')
     with pytest.raises(ModelError, match=SPEC.name):
         await asyncio.to_thread(
-            models.download_official, SPEC, tmp_path, list_url=f"{server.url}/list.json", progress=False
+            download.download_official, SPEC, tmp_path, list_url=f"{server.url}/list.json", progress=False
         )
 
 
 async def test_maven_download_verifies_blob_hashes(server: Server, tmp_path: Path) -> None:
     repo = publish_maven(server, zip_bytes("assets/model-xx/", FILES, extra={"AndroidManifest.xml": b"<m/>"}))
-    path = await asyncio.to_thread(models.download_maven, SPEC, tmp_path, repo=repo, progress=False, use_mvn=False)
+    path = await asyncio.to_thread(download.download_maven, SPEC, tmp_path, repo=repo, progress=False, use_mvn=False)
     assert (path / "graph/Gr.fst").read_bytes() == FILES["graph/Gr.fst"]
     assert not (path / "AndroidManifest.xml").exists()
 
@@ -152,7 +152,7 @@ async def test_maven_download_with_a_wrong_file_installs_nothing(server: Server,
     tampered = dict(FILES, **{"graph/Gr.fst": b"tampered"})
     repo = publish_maven(server, zip_bytes("assets/model-xx/", tampered))
     with pytest.raises(ModelError, match="graph/Gr.fst has git blob hash"):
-        await asyncio.to_thread(models.download_maven, SPEC, tmp_path, repo=repo, progress=False, use_mvn=False)
+        await asyncio.to_thread(download.download_maven, SPEC, tmp_path, repo=repo, progress=False, use_mvn=False)
     assert not (tmp_path / SPEC.name).exists()
 
 
@@ -160,45 +160,45 @@ async def test_maven_package_with_an_empty_model_folder_is_refused(server: Serve
     # What vosk-model-en 0.3.75 on Maven Central looks like: README and uuid only.
     repo = publish_maven(server, zip_bytes("assets/model-xx/", {"README": b"x", "uuid": b"y"}))
     with pytest.raises(ModelError, match="holds no vosk model"):
-        await asyncio.to_thread(models.download_maven, SPEC, tmp_path, repo=repo, progress=False, use_mvn=False)
+        await asyncio.to_thread(download.download_maven, SPEC, tmp_path, repo=repo, progress=False, use_mvn=False)
 
 
 async def test_auto_falls_back_to_maven_when_the_official_site_fails(
     server: Server, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setitem(models.KNOWN_MODELS, "xx", SPEC)
+    monkeypatch.setitem(model.KNOWN_MODELS, "xx", SPEC)
     repo = publish_maven(server, zip_bytes("assets/model-xx/", FILES))
     path = await asyncio.to_thread(
-        models.download, "xx", root=tmp_path, progress=False, list_url=f"{server.url}/missing.json", maven_repo=repo
+        download.download, "xx", root=tmp_path, progress=False, list_url=f"{server.url}/missing.json", maven_repo=repo
     )
     assert "/missing.json" in server.hits and any(h.endswith(".aar") for h in server.hits)
-    assert models.is_model_dir(path)
+    assert model.is_model_dir(path)
 
 
 def test_git_blob_hash_matches_git(tmp_path: Path) -> None:
     f = tmp_path / "x.bin"
     f.write_bytes(b"\x00\x01 some bytes \xff" * 1000)
     git = subprocess.run(["git", "hash-object", str(f)], capture_output=True, text=True, check=True).stdout.strip()
-    assert models.git_blob_sha1(f) == git
+    assert download.git_blob_sha1(f) == git
 
 
 def test_resolution_order_and_errors(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("BABI_MODELS_DIR", str(tmp_path / "models"))
     monkeypatch.delenv("BABI_VOSK_MODEL", raising=False)
     with pytest.raises(ModelError, match="run `babi model download en`"):
-        models.resolve_model_path(None, "en")
+        model.resolve_model_path(None, "en")
     good = tmp_path / "good"
     for rel, data in FILES.items():
         (good / rel).parent.mkdir(parents=True, exist_ok=True)
         (good / rel).write_bytes(data)
     monkeypatch.setenv("BABI_VOSK_MODEL", str(tmp_path / "nowhere"))
     with pytest.raises(ModelError, match=r"\$BABI_VOSK_MODEL points to .*nowhere"):
-        models.resolve_model_path(None, "en")
-    assert models.resolve_model_path(good, "en") == good
+        model.resolve_model_path(None, "en")
+    assert model.resolve_model_path(good, "en") == good
     with pytest.raises(ModelError, match="asr.model_path points to"):
-        models.resolve_model_path(tmp_path, "en")
+        model.resolve_model_path(tmp_path, "en")
     monkeypatch.setenv("BABI_VOSK_MODEL", str(good))
-    assert models.resolve_model_path(None, "en") == good
+    assert model.resolve_model_path(None, "en") == good
 
 
 def test_cli_model_path_prints_the_fix(
@@ -215,7 +215,5 @@ def test_cli_model_path_prints_the_fix(
     assert "no vosk model known for language 'zz'" in capsys.readouterr().err
 
 
-@pytest.mark.skipif(MODEL is None, reason="no vosk model installed: run `scripts/fetch-vosk-model`")
-def test_installed_model_is_the_real_small_english_model() -> None:
-    assert MODEL is not None
-    models.verify_blob_hashes(MODEL, models.KNOWN_MODELS["en"].blob_hashes)
+def test_installed_model_is_the_real_small_english_model(model_path: Path) -> None:
+    download.verify_blob_hashes(model_path, model.KNOWN_MODELS["en"].blob_hashes)

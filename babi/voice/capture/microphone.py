@@ -19,7 +19,8 @@ from typing import Any, Self
 import numpy as np
 import soxr
 
-from babi.audio.source import (
+from babi.errors import AudioError
+from babi.voice.capture.source import (
     SAMPLE_RATE,
     AudioFrame,
     Framer,
@@ -27,7 +28,6 @@ from babi.audio.source import (
     float_to_pcm16,
     to_float_mono,
 )
-from babi.errors import AudioError
 
 log = logging.getLogger(__name__)
 

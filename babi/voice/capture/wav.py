@@ -11,7 +11,8 @@ from typing import Self
 import numpy as np
 import soxr
 
-from babi.audio.source import (
+from babi.errors import AudioError
+from babi.voice.capture.source import (
     SAMPLE_RATE,
     AudioFrame,
     Framer,
@@ -20,7 +21,6 @@ from babi.audio.source import (
     float_to_pcm16,
     to_float_mono,
 )
-from babi.errors import AudioError
 
 _DTYPES = {1: np.uint8, 2: np.dtype("<i2"), 4: np.dtype("<i4")}
 

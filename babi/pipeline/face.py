@@ -14,17 +14,15 @@ import asyncio
 import logging
 import re
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 from babi.config import FaceConfig
 from babi.design.atomic_file import write_atomic
 from babi.design.store import Design, DesignStore
 from babi.errors import BabiError, ConfigError
-from babi.events import Event, EventBus
+from babi.events import EventBus, FaceChanged, ReplyReady, SpeakingFinished, SpeakingStarted
 from babi.intents import normalize_text
 from babi.motions import MotionLibrary
-from babi.pipeline import ReplyReady, SpeakingFinished, SpeakingStarted
 
 log = logging.getLogger(__name__)
 
@@ -49,12 +47,6 @@ LEXICON: dict[str, tuple[str, ...]] = {
     "anger": ("angry", "not allowed", "stop that", "生气", "不许"),
     "surprise": ("wow", "really", "surprise", "amazing", "哇", "真的吗", "没想到"),
 }
-
-
-@dataclass(frozen=True, slots=True)
-class FaceChanged(Event):
-    emotion: str
-    speaking: bool
 
 
 class EmotionTagger:
@@ -94,17 +86,20 @@ def design_motion_name(emotion: str) -> str:
 
 
 class FaceStage:
-    """Follows the bus: replies set the emotion, speaking animates the mouth."""
+    """Follows the bus: replies set the emotion, speaking animates the mouth.
+
+    It is also the chat stage's `Emotions`: it tags an answer's emotion and names the
+    designed motion that emotion plays (when ``face.play_motion`` is on).
+    """
 
     def __init__(self, config: FaceConfig, bus: EventBus, *, store: DesignStore | None = None) -> None:
         self.config = config
         self.bus = bus
         self.store = store or DesignStore(config.designs_dir or None)
+        self.tagger = EmotionTagger(extra=config.lexicon)
         self.designs: dict[str, Design] = {}
         self.emotion = config.neutral
         self.speaking = False
-        self._events: asyncio.Queue[Event] = asyncio.Queue(maxsize=256)
-        self._unsubscribe = lambda: None
 
     def load(self, motions: MotionLibrary) -> None:
         """Load every stored design and add its motion to the library as ``emotion_NAME``."""
@@ -130,21 +125,17 @@ class FaceStage:
                 f"(known: {', '.join(sorted(self.designs)) or 'none'})"
             )
 
-    def start(self) -> None:
-        self._unsubscribe = self.bus.add_listener(self._queue_event, ReplyReady, SpeakingStarted, SpeakingFinished)
-        self._render()
+    def tag(self, text: str) -> str | None:
+        return self.tagger.tag(text)
 
-    def stop(self) -> None:
-        self._unsubscribe()
-
-    def _queue_event(self, event: Event) -> None:
-        if self._events.full():
-            self._events.get_nowait()
-        self._events.put_nowait(event)
+    def motion_for(self, emotion: str) -> str | None:
+        if not self.config.play_motion or emotion not in self.designs:
+            return None
+        return design_motion_name(emotion)
 
     async def run(self) -> None:
-        while True:
-            event = await self._events.get()
+        await asyncio.to_thread(self._render)
+        async for event in self.bus.subscribe(ReplyReady, SpeakingStarted, SpeakingFinished, maxsize=256):
             if isinstance(event, ReplyReady):
                 if event.emotion and event.emotion in self.designs:
                     self.emotion = event.emotion
@@ -152,8 +143,6 @@ class FaceStage:
                 self.speaking = True
             elif isinstance(event, SpeakingFinished):
                 self.speaking = False
-            else:
-                continue
             self.bus.publish(
                 FaceChanged(t=asyncio.get_running_loop().time(), emotion=self.emotion, speaking=self.speaking)
             )

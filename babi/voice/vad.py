@@ -11,7 +11,7 @@ wire-pod after 230 ms once 180 ms of speech were heard):
 
 - ``end_silence_ms = 500``: long enough not to cut a chat sentence at a comma, short
   enough that chat feels prompt. Commands do not wait for it: the recognizer's early
-  commit (`babi.asr.AsrConfig`: a command partial after 120 ms of silence) is what
+  commit (`babi.voice.asr.AsrConfig`: a command partial after 120 ms of silence) is what
   meets the 300 ms end-of-speech -> first-code target.
 - ``speech_start_ms = 90`` (three 30 ms frames): webrtcvad calls the first two or three
   frames of a noisy stream speech while it adapts, and a stray voiced frame should not
@@ -34,8 +34,8 @@ from dataclasses import dataclass
 from enum import Enum
 from typing import Generic, TypeVar
 
-from babi.audio.source import SAMPLE_RATE, VALID_FRAME_MS, frame_bytes
 from babi.errors import ConfigError
+from babi.voice.capture.source import SAMPLE_RATE, VALID_FRAME_MS, frame_bytes
 
 T = TypeVar("T")
 

@@ -15,8 +15,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from babi.audio.source import SAMPLE_RATE, SAMPLE_WIDTH, AudioFrame
 from babi.errors import AudioError, ConfigError
+from babi.voice.capture.source import SAMPLE_RATE, SAMPLE_WIDTH, AudioFrame
 
 CHUNK_BYTES = SAMPLE_RATE // 100 * SAMPLE_WIDTH
 """What WebRTC processes at a time: 10 ms."""

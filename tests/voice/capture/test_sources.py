@@ -12,11 +12,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from babi.audio import MicrophoneSource, PcmBufferSource, RawPcmSource, WavFileSource, read_wav_16k
-from babi.audio.source import Framer, frame_bytes
+from babi.voice.capture import MicrophoneSource, PcmBufferSource, RawPcmSource, WavFileSource, read_wav_16k
+from babi.voice.capture.source import Framer, frame_bytes
 from babi.errors import AudioError
 
-from .support import MODEL, clip, needs_espeak
+from ..support import MODEL, clip, needs_espeak, needs_model
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -168,7 +168,7 @@ def test_missing_portaudio_names_the_package(tmp_path: Path) -> None:
         "real = ctypes.util.find_library\n"
         "ctypes.util.find_library = lambda n: None if 'portaudio' in n else real(n)\n"
         "import asyncio\n"
-        "from babi.audio import MicrophoneSource\n"
+        "from babi.voice.capture import MicrophoneSource\n"
         "from babi.errors import AudioError\n"
         "async def main():\n"
         "    async with MicrophoneSource(): pass\n"
@@ -184,8 +184,8 @@ def test_missing_portaudio_names_the_package(tmp_path: Path) -> None:
 
 MIC_PROBE = """
 import asyncio, json, sys
-from babi.audio import MicrophoneSource
-from babi.voice import VoiceFrontEnd
+from babi.voice.capture import MicrophoneSource
+from babi.voice.frontend import VoiceFrontEnd
 
 async def main():
     heard = []
@@ -216,7 +216,7 @@ asyncio.run(main())
 
 
 @needs_espeak
-@pytest.mark.skipif(MODEL is None, reason="no vosk model installed: run `scripts/fetch-vosk-model`")
+@needs_model
 def test_microphone_through_a_virtual_alsa_capture_device(tmp_path: Path) -> None:
     """PortAudio -> ALSA `file` plugin reading our raw PCM: the real capture path, no sound card."""
     home = tmp_path / "home"

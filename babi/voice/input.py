@@ -1,0 +1,181 @@
+"""The daemon's ears: heard utterances go into the same pipeline as `babi say`.
+
+`VoiceInput` runs the voice front end on the microphone for as long as the daemon runs
+(config ``voice.input = "mic"``); `listen_file` serves a `babi listen FILE` request. Both
+submit each `Heard` to the intent stage the moment it is recognized (`Hearing.submit`), so
+a "stop" never waits for the answer to what was said before it, and then measure, from
+the end of speech, when the text was final, when the intent was known and when the first
+code of the motion left for the wire (`Hearing.record`).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+from collections.abc import Callable
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+from babi.config import VoiceConfig
+from babi.errors import BabiError
+from babi.events import CodeSent, EventBus
+from babi.pipeline.intent import IntentStage
+from babi.pipeline.utterance import Utterance
+from babi.voice.capture import MicrophoneSource, WavFileSource
+from babi.voice.frontend import Heard, VoiceFrontEnd
+from babi.voice.record import record_from
+
+log = logging.getLogger(__name__)
+
+FIRST_CODE_WAIT_S = 2.0
+
+
+class Hearing:
+    """One heard utterance in the pipeline: submitted at once, its record awaited apart."""
+
+    def __init__(self, heard: Heard, intents: IntentStage, bus: EventBus, *, paced: bool) -> None:
+        self.heard = heard
+        self.paced = paced
+        loop = asyncio.get_running_loop()
+        self._first_code: asyncio.Future[CodeSent] = loop.create_future()
+        self._remove = bus.add_listener(self._on_code, CodeSent)  # type: ignore[arg-type]
+        try:
+            self.utterance: Utterance = intents.submit(heard.text, source="voice")
+        except BaseException:
+            self._remove()
+            raise
+
+    def _on_code(self, event: CodeSent) -> None:
+        if not self._first_code.done() and event.motion is not None and not event.keepalive and not event.code.is_stop:
+            self._first_code.set_result(event)
+
+    async def record(self) -> dict[str, Any]:
+        """The `babi listen` record: text, intent, reply and timings from the end of speech."""
+        try:
+            reply = await self.utterance.reply
+            code: CodeSent | None = None
+            if reply.motion:
+                try:
+                    async with asyncio.timeout(FIRST_CODE_WAIT_S):
+                        code = await self._first_code
+                except TimeoutError:
+                    log.warning("no code on the wire for %s within %g s", reply.motion, FIRST_CODE_WAIT_S)
+        finally:
+            self._remove()
+        heard = self.heard
+        record = record_from(heard, paced=self.paced)
+        record.extra = {"intent": reply.intent, "command": reply.command, "reply": reply.text, "motion": reply.motion}
+        if self.paced:
+            end = heard.t_speech_end
+            record.extra["timings_ms"] = {
+                "final_text": round((heard.t_final - end) * 1000, 1),
+                "intent": round((reply.t_intent - end) * 1000, 1),
+                "first_code": round((code.t - end) * 1000, 1) if code else None,
+            }
+        return asdict(record)
+
+
+class VoiceInput:
+    """The microphone as a pipeline input; a missing microphone leaves the daemon text-only."""
+
+    def __init__(
+        self,
+        config: VoiceConfig,
+        intents: IntentStage,
+        bus: EventBus,
+        *,
+        commands: list[str],
+        is_speaking: Callable[[], bool],
+    ) -> None:
+        self.config = config
+        self.intents = intents
+        self.bus = bus
+        self.commands = commands
+        self.is_speaking = is_speaking
+        self.heard = 0
+        self.error: str | None = None
+        self._logging: set[asyncio.Task[None]] = set()
+
+    async def run(self) -> None:
+        source = MicrophoneSource(self.config.device or None, frame_ms=self.config.vad.frame_ms)
+        front = front_end(source, self.config, self.commands, self._on_heard, self.is_speaking)
+        try:
+            await front.run()
+        except BabiError as exc:
+            self.error = str(exc)
+            log.error("voice input off, text only: %s", exc)
+        finally:
+            for task in self._logging:
+                task.cancel()
+
+    async def _on_heard(self, heard: Heard) -> None:
+        self.heard += 1
+        hearing = Hearing(heard, self.intents, self.bus, paced=True)
+        task = asyncio.create_task(self._log(hearing), name="babi-voice-record")
+        self._logging.add(task)
+        task.add_done_callback(self._logging.discard)
+
+    @staticmethod
+    async def _log(hearing: Hearing) -> None:
+        try:
+            record = await hearing.record()
+        except BabiError as exc:
+            log.info("heard %r -> %s", hearing.heard.text, exc)
+            return
+        log.info("heard %r -> %s %s", hearing.heard.text, record["extra"]["intent"], record["extra"]["reply"])
+
+    def status(self) -> dict[str, object]:
+        return {"input": "mic", "device": self.config.device or "default", "heard": self.heard, "error": self.error}
+
+
+def front_end(
+    source: Any,
+    config: VoiceConfig,
+    commands: list[str],
+    on_heard: Callable[[Heard], Any],
+    is_speaking: Callable[[], bool],
+) -> VoiceFrontEnd:
+    """The front end the daemon builds for `config`, whatever the source."""
+    return VoiceFrontEnd(
+        source,
+        config.vad,
+        config.asr,
+        commands=commands,
+        on_heard=on_heard,
+        is_speaking=is_speaking if config.half_duplex else (lambda: False),
+        stop_words=config.stop_words,
+        cleanup=config.cleanup,
+    )
+
+
+async def listen_file(
+    path: Path,
+    config: VoiceConfig,
+    intents: IntentStage,
+    bus: EventBus,
+    *,
+    commands: list[str],
+    realtime: bool,
+    is_speaking: Callable[[], bool],
+) -> list[dict[str, Any]]:
+    if not path.is_file():
+        raise BabiError(f"no such WAV file on the daemon's host: {path}")
+    hearings: list[Hearing] = []
+
+    async def on_heard(heard: Heard) -> None:
+        hearings.append(Hearing(heard, intents, bus, paced=realtime))
+
+    source = WavFileSource(path, frame_ms=config.vad.frame_ms, realtime=realtime)
+    front = front_end(source, config, commands, on_heard, is_speaking if realtime else (lambda: False))
+    try:
+        await front.run()
+    finally:
+        results = await asyncio.gather(*(h.record() for h in hearings), return_exceptions=True)
+    records = []
+    for hearing, result in zip(hearings, results, strict=True):
+        if isinstance(result, BaseException):
+            log.warning("no answer to %r: %s", hearing.heard.text, result)
+        else:
+            records.append(result)
+    return records
