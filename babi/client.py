@@ -1,13 +1,21 @@
-"""Talking to a running daemon over its control socket (what `babi say` uses)."""
+"""Talking to a running daemon over its control socket (what `babi say` uses).
+
+One request is one JSON line out and one JSON line back. The exchange is written once,
+blocking, with the standard library's `socket` (the CLI then starts without asyncio);
+`request` runs it on a worker thread for async callers.
+"""
 
 from __future__ import annotations
 
-import asyncio
 import json
+import socket
+import time
 from pathlib import Path
 from typing import Any
 
 from babi.errors import BabiError
+
+MAX_REPLY = 1 << 20
 
 
 class DaemonNotRunningError(BabiError):
@@ -19,26 +27,54 @@ class DaemonNotRunningError(BabiError):
         self.path = path
 
 
-async def request(path: Path, payload: dict[str, Any], *, timeout: float = 30.0) -> dict[str, Any]:
+def request_sync(path: Path, payload: dict[str, Any], *, timeout: float = 30.0) -> dict[str, Any]:
     """Send one request and return the reply object (``ok`` false replies are returned, not raised)."""
-    try:
-        reader, writer = await asyncio.wait_for(asyncio.open_unix_connection(str(path), limit=1 << 20), timeout)
-    except (FileNotFoundError, ConnectionRefusedError):
-        raise DaemonNotRunningError(path) from None
-    except PermissionError:
-        raise BabiError(f"permission denied on {path}: the daemon's socket belongs to another user or group") from None
-    try:
-        writer.write(json.dumps(payload, ensure_ascii=False).encode() + b"\n")
-        await writer.drain()
+    if not timeout > 0:
+        raise BabiError(f"the timeout must be a positive number of seconds, got {timeout!r}")
+    deadline = time.monotonic() + timeout
+    with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as sock:
+        sock.settimeout(timeout)
         try:
-            line = await asyncio.wait_for(reader.readline(), timeout)
+            sock.connect(str(path))
+        except (FileNotFoundError, ConnectionRefusedError):
+            raise DaemonNotRunningError(path) from None
+        except PermissionError:
+            raise BabiError(
+                f"permission denied on {path}: the daemon's socket belongs to another user or group"
+            ) from None
+        except TimeoutError:
+            raise BabiError(f"the daemon at {path} did not accept the connection within {timeout:g} s") from None
+        except OSError as exc:
+            raise BabiError(f"cannot connect to {path}: {exc.strerror or exc}") from None
+        try:
+            sock.sendall(json.dumps(payload, ensure_ascii=False).encode() + b"\n")
+            reply = bytearray()
+            while b"\n" not in reply:
+                sock.settimeout(max(deadline - time.monotonic(), 1e-3))
+                chunk = sock.recv(65536)
+                if not chunk:
+                    break
+                reply += chunk
+                if len(reply) > MAX_REPLY:
+                    raise BabiError(f"the daemon's reply is over {MAX_REPLY // 1024} KiB")
         except TimeoutError:
             raise BabiError(f"the daemon did not answer within {timeout:g} s") from None
-        if not line:
-            raise BabiError("the daemon closed the connection without answering")
-        reply = json.loads(line)
-        if not isinstance(reply, dict):
-            raise BabiError(f"the daemon sent something that is not a reply: {line[:200]!r}")
-        return reply
-    finally:
-        writer.close()
+        except OSError as exc:
+            raise BabiError(f"the connection to the daemon failed: {exc.strerror or exc}") from None
+    line = bytes(reply).split(b"\n", 1)[0]
+    if not line:
+        raise BabiError("the daemon closed the connection without answering")
+    try:
+        answer = json.loads(line)
+    except (UnicodeDecodeError, json.JSONDecodeError):
+        answer = None
+    if not isinstance(answer, dict):
+        raise BabiError(f"the daemon sent something that is not a reply: {line[:200]!r}")
+    return answer
+
+
+async def request(path: Path, payload: dict[str, Any], *, timeout: float = 30.0) -> dict[str, Any]:
+    """`request_sync` for async callers, on a worker thread."""
+    import asyncio
+
+    return await asyncio.to_thread(request_sync, path, payload, timeout=timeout)

@@ -1,253 +1,759 @@
-"""Typed configuration, loaded from TOML (`config.toml` at the repo root documents it all).
+"""Typed configuration, bound from TOML by pydantic (`config.toml` at the repo root documents it all).
 
-Every section is a dataclass whose defaults are the embedded defaults, so babi runs with no
-file at all. The loader is strict: an unknown key, a wrong type or a bad value is a
-`ConfigError` naming the key, the file and, where it can be found, the line. Secrets are
-never in the file: config names the environment variable that holds them.
+Every section is a frozen pydantic model whose defaults are the embedded defaults, so babi
+runs with no file at all. Each setting is declared once, here, with its bounds next to it;
+the parts of babi take their section from this module. Binding is strict: an unknown key,
+a wrong type, a value out of bounds or a broken cross-field rule is a `ConfigError` that
+carries the dotted key and names the file and line. Secrets are never in the file: config
+names the environment variable (or a 0600 file) that holds them.
+
+This module imports nothing of babi's heavy parts (numpy, vosk, bleak, httpx), so reading
+a config stays cheap; client commands such as `babi say` do not read it at all.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import enum
+import contextvars
+import math
 import os
 import re
 import tomllib
-import types
-import typing
-from dataclasses import dataclass, field
+from collections.abc import Iterable, Mapping
+from enum import StrEnum
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, ClassVar, Literal, TypeVar, get_args, get_origin
 
-from babi.voice.asr import AsrConfig
-from babi.chat.backend import ChatConfig
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    PrivateAttr,
+    StrictStr,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+
 from babi.errors import ConfigError
-from babi.speech.engines import AudioConfig, SpeechConfig
-from babi.voice.vad import VadConfig
+from babi.paths import default_socket_path
+from babi.transport.ble.config import APPLE_UUID, CONFIG_SECTION, MAC_ADDRESS, MODULES, BleModule, normalize_uuid
+
+S = TypeVar("S", bound="Section")
+
+Strings = Annotated[tuple[StrictStr, ...], Field(strict=False)]
+"""A TOML list of strings (kept as a tuple, so sections stay hashable and frozen)."""
+
+Seconds = Annotated[float, Field(gt=0, le=86_400, allow_inf_nan=False)]
+"""A positive, finite duration (at most a day)."""
 
 
-@dataclass(frozen=True)
-class DaemonConfig:
-    socket: str = ""
+_BINDING: contextvars.ContextVar[bool] = contextvars.ContextVar("babi_config_binding", default=False)
+
+
+class RuleError(ValueError):
+    """A cross-field rule that failed; `key` is the field (in its section) the user should change."""
+
+    def __init__(self, key: str, message: str) -> None:
+        super().__init__(message)
+        self.key = key
+
+
+class Section(BaseModel):
+    """Base of every config table: frozen, strict, no unknown keys.
+
+    Built in code (``VadConfig(frame_ms=20)``), a bad value raises `ConfigError` naming the
+    key under `prefix`, just as it does when it comes from a file.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, validate_default=False)
+    prefix: ClassVar[str] = ""
+
+    def __init__(self, **data: Any) -> None:
+        if _BINDING.get():
+            # Inside `load_config`: pydantic calls this for every nested table, and the
+            # error must stay a ValidationError so its location covers the whole path.
+            super().__init__(**data)
+            return
+        try:
+            super().__init__(**data)
+        except ValidationError as exc:
+            raise _config_error(exc, root=type(self), prefix=self.prefix, source=None, locate=None) from None
+
+
+# --- the daemon -------------------------------------------------------------------------
+
+
+class DaemonConfig(Section):
+    prefix: ClassVar[str] = "daemon"
+
+    socket: StrictStr = ""
     """Control socket path; empty: $BABI_SOCKET, else $RUNTIME_DIRECTORY/babi.sock (systemd),
     else $XDG_RUNTIME_DIR/babi/babi.sock, else /tmp/babi-$UID/babi.sock."""
-    socket_group: str = ""
+    socket_group: StrictStr = ""
     """Group that may use the socket (mode 0660); empty: owner only (0600)."""
-    language: str = "en"
-    """Language of the command list and replies: en or zh."""
-    max_pending: int = 64
+    language: Literal["en", "zh"] = "en"
+    """Language of the command list and replies."""
+    max_pending: Annotated[int, Field(gt=0, le=10_000)] = 64
     """Utterances waiting to be handled; beyond this a request is refused as busy."""
-    request_timeout_s: float = 30.0
-    plugin_dirs: tuple[str, ...] = ("plugins",)
+    request_timeout_s: Annotated[float, Field(gt=0, le=3600, allow_inf_nan=False)] = 30.0
+    plugin_dirs: Strings = ("plugins",)
     """Directories of plugin modules (relative to the config file's directory)."""
-    disabled_plugins: tuple[str, ...] = ()
-    log_level: str = "info"
-
-    def __post_init__(self) -> None:
-        _one_of("daemon.language", self.language, ("en", "zh"))
-        _positive("daemon.max_pending", self.max_pending)
-        _positive("daemon.request_timeout_s", self.request_timeout_s)
-        _one_of("daemon.log_level", self.log_level, ("debug", "info", "warning", "error"))
+    disabled_plugins: Strings = ()
+    log_level: Literal["debug", "info", "warning", "error"] = "info"
 
 
-@dataclass(frozen=True)
-class SerialSection:
-    port: str = ""
+# --- the body ---------------------------------------------------------------------------
+
+
+class SerialConfig(Section):
+    prefix: ClassVar[str] = "transport.serial"
+
+    port: StrictStr = ""
     """e.g. /dev/ttyUSB0, /dev/rfcomm0, /dev/babi (udev symlink), or the emulator's pty."""
-    baudrate: int = 9600
+    baudrate: Annotated[int, Field(gt=0, le=4_000_000)] = 9600
+    """The chip's UART runs 9600 8N1 (thesis 3.3); a pty ignores the rate."""
+    open_timeout_s: Annotated[float, Field(gt=0, le=600, allow_inf_nan=False)] = 5.0
 
-    def __post_init__(self) -> None:
-        _positive("transport.serial.baudrate", self.baudrate)
 
+class BleConfig(Section):
+    """The ``[transport.ble]`` table; empty strings mean "not set"."""
 
-@dataclass(frozen=True)
-class BleSection:
-    address: str = ""
-    """The body's address (`babi scan` lists them); wins over `name`."""
-    name: str = ""
+    prefix: ClassVar[str] = CONFIG_SECTION
+
+    address: StrictStr = ""
+    """The body's address (``AA:BB:CC:DD:EE:FF``; a UUID on macOS; `babi scan` lists them); wins over `name`."""
+    name: StrictStr = ""
     """Advertised name to look for when no address is set (an HM-10 says "HMSoft")."""
-    module: Literal["hm10", "nus"] = "hm10"
-    characteristic: str = ""
+    module: StrictStr = "hm10"
+    """The UART bridge: "hm10" (FFE0/FFE1) or "nus" (Nordic UART)."""
+    characteristic: StrictStr = ""
     """Write characteristic UUID; empty: the module's default (HM-10 FFE1, Nordic UART RX)."""
-    notify_characteristic: str = ""
+    notify_characteristic: StrictStr = ""
+    """Where the chip's replies are notified (FFE1 on HM-10, 6E400003 on NUS); empty: don't listen."""
     write_with_response: bool = False
-    scan_timeout_s: float = 10.0
-    connect_timeout_s: float = 20.0
-    write_timeout_s: float = 2.0
-    """A write that hangs this long counts as a lost link."""
-    adapter: str = ""
-    """BlueZ adapter (hci1); empty: the default one."""
+    """HM-10 modules only offer write-without-response; with-response waits for an ack per code."""
+    scan_timeout_s: Annotated[float, Field(gt=0, le=600, allow_inf_nan=False)] = 10.0
+    connect_timeout_s: Annotated[float, Field(gt=0, le=600, allow_inf_nan=False)] = 20.0
+    write_timeout_s: Annotated[float, Field(gt=0, le=600, allow_inf_nan=False)] = 2.0
+    """A write that hangs this long counts as a lost link, so the scheduler is never stuck."""
+    adapter: StrictStr = ""
+    """BlueZ adapter (``hci1``); empty: the default one."""
 
-    def __post_init__(self) -> None:
-        _one_of("transport.ble.module", self.module, ("hm10", "nus"))
+    @field_validator("address", "name", "adapter")
+    @classmethod
+    def _strip(cls, value: str) -> str:
+        return value.strip()
+
+    @field_validator("address")
+    @classmethod
+    def _is_an_address(cls, value: str) -> str:
+        if value and not (MAC_ADDRESS.match(value) or APPLE_UUID.match(value)):
+            raise ValueError(
+                f"{value!r} is not a Bluetooth address (expected six hex pairs like 'AA:BB:CC:DD:EE:FF'; "
+                "`babi scan` lists them)"
+            )
+        return value
+
+    @field_validator("module")
+    @classmethod
+    def _is_a_module(cls, value: str) -> str:
+        if value not in MODULES:
+            raise ValueError(f"{value!r} is unknown (use one of: {', '.join(MODULES)})")
+        return value
+
+    @field_validator("characteristic", "notify_characteristic")
+    @classmethod
+    def _is_a_uuid(cls, value: str) -> str:
+        if not value:
+            return value
+        try:
+            return normalize_uuid(value)
+        except ValueError:
+            raise ValueError(
+                f"{value!r} is not a Bluetooth UUID (use a 16-bit one like 'ffe1' or a full one like "
+                "'6e400002-b5a3-f393-e0a9-e50e24dcca9e')"
+            ) from None
+
+    @property
+    def preset(self) -> BleModule:
+        return MODULES[self.module]
+
+    @property
+    def write_uuid(self) -> str:
+        return self.characteristic or self.preset.write_characteristic
+
+    @property
+    def target(self) -> str:
+        """How the wanted device is named in messages."""
+        return self.address if self.address else f"named {self.name!r}"
+
+    def bluez_args(self) -> dict[str, str]:
+        return {"adapter": self.adapter} if self.adapter else {}
 
 
-@dataclass(frozen=True)
-class LinkSection:
-    backoff_initial_s: float = 0.5
-    backoff_max_s: float = 30.0
-    backoff_jitter: float = 0.2
+class LinkConfig(Section):
+    prefix: ClassVar[str] = "transport.link"
+
+    backoff_initial_s: Annotated[float, Field(gt=0, le=3600, allow_inf_nan=False)] = 0.5
+    backoff_max_s: Seconds = 30.0
+    backoff_jitter: Annotated[float, Field(ge=0, lt=1)] = 0.2
     """Each wait is scaled by a random factor in [1 - jitter, 1 + jitter]."""
 
-    def __post_init__(self) -> None:
-        _positive("transport.link.backoff_initial_s", self.backoff_initial_s)
-        _positive("transport.link.backoff_max_s", self.backoff_max_s)
-        if not 0 <= self.backoff_jitter < 1:
-            raise ConfigError(f"transport.link.backoff_jitter must be in [0, 1), got {self.backoff_jitter}")
+    @model_validator(mode="after")
+    def _max_covers_initial(self) -> LinkConfig:
+        if self.backoff_max_s < self.backoff_initial_s:
+            raise RuleError(
+                "backoff_max_s",
+                f"must be >= transport.link.backoff_initial_s ({self.backoff_initial_s:g}), got {self.backoff_max_s:g}",
+            )
+        return self
 
 
-@dataclass(frozen=True)
-class TransportConfig:
+class TransportConfig(Section):
+    prefix: ClassVar[str] = "transport"
+
     kind: Literal["emulator", "serial", "ble"] = "emulator"
-    serial: SerialSection = field(default_factory=SerialSection)
-    ble: BleSection = field(default_factory=BleSection)
-    link: LinkSection = field(default_factory=LinkSection)
+    serial: SerialConfig = SerialConfig()
+    ble: BleConfig = BleConfig()
+    link: LinkConfig = LinkConfig()
 
-    def __post_init__(self) -> None:
-        _one_of("transport.kind", self.kind, ("emulator", "serial", "ble"))
+    @model_validator(mode="after")
+    def _kind_has_its_settings(self) -> TransportConfig:
+        if self.kind == "serial" and not self.serial.port:
+            raise RuleError("serial.port", 'is empty but transport.kind is "serial" (set it, or pass --port)')
+        if self.kind == "ble" and not (self.ble.address or self.ble.name):
+            raise RuleError(
+                "ble.address",
+                "set transport.ble.address (find it with `babi scan`) or transport.ble.name "
+                '(the advertised name, e.g. "HMSoft") when transport.kind is "ble"',
+            )
+        return self
 
 
-@dataclass(frozen=True)
-class EmulatorConfig:
-    watchdog_s: float = 2.0
-    log: str = ""
+class EmulatorConfig(Section):
+    prefix: ClassVar[str] = "emulator"
+
+    watchdog_s: Annotated[float, Field(ge=0, le=60, allow_inf_nan=False)] = 2.0
+    log: StrictStr = ""
     """Write the in-process emulator's frame log (JSON lines) here; empty: no log."""
 
-    def __post_init__(self) -> None:
-        if self.watchdog_s < 0:
-            raise ConfigError(f"emulator.watchdog_s must be >= 0, got {self.watchdog_s}")
 
+class MotionConfig(Section):
+    prefix: ClassVar[str] = "motion"
 
-@dataclass(frozen=True)
-class MotionConfig:
-    keepalive_s: float = 1.0
+    keepalive_s: Annotated[float, Field(ge=0, le=60, allow_inf_nan=False)] = 1.0
     policy: Literal["preempt", "queue"] = "preempt"
-    max_queue: int = 8
-    files: tuple[str, ...] = ()
+    max_queue: Annotated[int, Field(gt=0, le=1000)] = 8
+    files: Strings = ()
     """Extra motion files (TOML), relative to the config file; they override built-ins."""
 
-    def __post_init__(self) -> None:
-        if self.keepalive_s < 0:
-            raise ConfigError(f"motion.keepalive_s must be >= 0, got {self.keepalive_s}")
-        _one_of("motion.policy", self.policy, ("preempt", "queue"))
-        _positive("motion.max_queue", self.max_queue)
+
+# --- talking ----------------------------------------------------------------------------
+
+PERSONA = (
+    "You are BaBi, a small friendly robot that unfolds from a phone-sized box, rolls on "
+    "wheels, sings and dances. You talk with children and families. Be warm, curious and "
+    "kind, never scary or rude. Answer in one or two short sentences of plain speech, "
+    "with no lists, markdown or emoji, because your answer is spoken aloud."
+)
 
 
-@dataclass(frozen=True)
-class FaceConfig:
+class ChatConfig(Section):
+    """The ``[chat]`` table."""
+
+    prefix: ClassVar[str] = "chat"
+
+    backend: StrictStr = "builtin"
+    """"builtin", "openai", "ollama" or a plugin's backend name."""
+    base_url: StrictStr = ""
+    """Server root, e.g. ``http://127.0.0.1:11434`` (no ``/v1`` or ``/api``)."""
+    model: StrictStr = ""
+    """Model name the server knows, e.g. ``llama3.2:1b`` or ``gpt-4o-mini``."""
+    api_key_env: StrictStr | None = None
+    """NAME of the environment variable holding the Bearer key (never the key itself)."""
+    timeout_s: Annotated[float, Field(gt=0, le=300, allow_inf_nan=False)] = 4.0
+    """Deadline for a whole answer; after it the built-in responder answers."""
+    history_turns: Annotated[int, Field(ge=0, le=100)] = 6
+    """How many past exchanges are sent with each request."""
+    persona: StrictStr = PERSONA
+    """The system prompt."""
+    max_tokens: Annotated[int, Field(gt=0, le=100_000)] = 120
+    """Answer length cap sent to the server."""
+    temperature: Annotated[float, Field(ge=0, le=2, allow_inf_nan=False)] = 0.7
+    retry_s: Annotated[float, Field(ge=0, le=86_400, allow_inf_nan=False)] = 15.0
+    """After a failure, the built-in answers at once for this long before the backend is
+    tried again (so a dead or slow server does not make every answer slow)."""
+    fallback: bool = True
+    """Wrap a network backend in `FallbackChat` with the built-in responder."""
+    extra: dict[str, Any] = Field(default_factory=dict)
+    """Other ``chat.*`` settings, for plugin backends."""
+
+    @field_validator("api_key_env")
+    @classmethod
+    def _names_a_variable(cls, value: str | None) -> str | None:
+        if value is not None and not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", value):
+            raise ValueError("must be the NAME of an environment variable (e.g. OPENAI_API_KEY), never the key itself")
+        return value
+
+    @model_validator(mode="after")
+    def _network_backend_has_a_server(self) -> ChatConfig:
+        if self.backend in ("openai", "ollama") and not self.base_url:
+            raise RuleError(
+                "base_url", f'is empty but chat.backend is "{self.backend}" (e.g. "http://127.0.0.1:11434")'
+            )
+        return self
+
+
+SPEAKER_ENGINES = ("pyttsx3", "wavfile", "null")
+PLAYERS = ("aplay", "record", "null")
+
+
+class SpeechConfig(Section):
+    """The ``[speech]`` table."""
+
+    prefix: ClassVar[str] = "speech"
+
+    engine: Literal["pyttsx3", "wavfile", "null"] = "pyttsx3"
+    """"pyttsx3", "wavfile" (espeak-ng to WAV files) or "null"."""
+    voice: StrictStr = ""
+    """Engine voice ("" = the engine's default; espeak-ng: "en", "cmn")."""
+    rate_wpm: Annotated[int, Field(gt=0, le=1000)] = 170
+    volume: Annotated[float, Field(ge=0, le=1)] = 1.0
+    """0.0-1.0 (pyttsx3)."""
+    output: Literal["engine", "player", "auto"] = "auto"
+    """(pyttsx3) "engine" (pyttsx3 plays), "player" (babi's player plays pyttsx3's WAV,
+    interruptible), "auto" (player on Linux, engine elsewhere)."""
+    player_command: Annotated[Strings, Field(min_length=1)] = ("aplay", "-q")
+    """How "player" output plays a WAV."""
+    wav_dir: StrictStr = ""
+    """(wavfile) Where utterances go ("" = a babi-speech temp folder)."""
+    realtime: bool = True
+    """(wavfile, null) Speaking lasts as long as the audio would."""
+    driver: StrictStr = ""
+    """(pyttsx3) Driver name ("" = the platform's; "dummy" = silent)."""
+
+
+class AudioConfig(Section):
+    """The ``[audio]`` table: the player of the motions' audio tracks (sing, dance)."""
+
+    prefix: ClassVar[str] = "audio"
+
+    player: Literal["aplay", "record", "null"] = "aplay"
+    """"aplay" (a command line), "record" (headless, keeps timing) or "null"."""
+    command: Annotated[Strings, Field(min_length=1)] = ("aplay", "-q")
+    """The command line for "aplay"; the file path is appended."""
+
+
+class FaceConfig(Section):
+    prefix: ClassVar[str] = "face"
+
     enabled: bool = True
-    neutral: str = "pleasure"
+    neutral: StrictStr = "pleasure"
     """Design shown when no answer carries an emotion."""
     play_motion: bool = False
     """After a chat answer with an emotion, play that design's motion if the body is idle.
     Off by default: chatting alone should never move the body."""
-    output: str = ""
+    output: StrictStr = ""
     """Write the current face (SVG) here for a screen to show; empty: nowhere."""
-    designs_dir: str = ""
+    designs_dir: StrictStr = ""
     """Design store; empty: $BABI_DESIGN_DIR or the user data dir (shipped designs as fallback)."""
-    lexicon: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    lexicon: dict[str, Strings] = Field(default_factory=dict)
     """face.lexicon.EMOTION = ["word", ...]: more words that make an answer carry EMOTION."""
 
 
-@dataclass(frozen=True)
-class VoiceConfig:
+class CommandConfig(Section):
+    """One ``[commands.NAME]`` table (`babi.intents.commands_from_config` builds the command)."""
+
+    prefix: ClassVar[str] = "commands.NAME"
+
+    phrases: dict[str, Strings]
+    """Per language: ``{ en = [...], zh = [...] }``; a plain list is English."""
+    reply: dict[str, StrictStr] = Field(default_factory=dict)
+    """Per language; a plain string is English."""
+    motion: StrictStr | None = None
+    preempt: bool | None = None
+    """True: abort a running motion; False: wait behind it; unset: ``motion.policy``."""
+    stop: bool = False
+
+    @field_validator("phrases", mode="before")
+    @classmethod
+    def _plain_list_is_english(cls, value: Any) -> Any:
+        return {"en": value} if isinstance(value, list | tuple) else value
+
+    @field_validator("reply", mode="before")
+    @classmethod
+    def _plain_string_is_english(cls, value: Any) -> Any:
+        return {"en": value} if isinstance(value, str) else value
+
+    @field_validator("phrases")
+    @classmethod
+    def _has_phrases(cls, value: dict[str, tuple[str, ...]]) -> dict[str, tuple[str, ...]]:
+        from babi.intents import normalize_text
+
+        if not any(value.values()):
+            raise ValueError("has no phrases")
+        for lang, phrases in value.items():
+            for phrase in phrases:
+                if not normalize_text(phrase):
+                    raise ValueError(f"phrase {phrase!r} ({lang}) is empty after normalisation")
+        return value
+
+
+# --- hearing ----------------------------------------------------------------------------
+
+
+class AsrMode(StrEnum):
+    GRAMMAR = "grammar"
+    FREE = "free"
+    BOTH = "both"
+
+
+class VadConfig(Section):
+    prefix: ClassVar[str] = "voice.vad"
+
+    aggressiveness: Annotated[int, Field(ge=0, le=3)] = 3
+    """webrtcvad mode 0 (least) .. 3 (most aggressive at calling frames non-speech)."""
+    frame_ms: Literal[10, 20, 30] = 30
+    speech_start_ms: Annotated[int, Field(ge=0, le=10_000)] = 90
+    """Consecutive speech needed to open an utterance."""
+    pre_roll_ms: Annotated[int, Field(ge=0, le=10_000)] = 300
+    """Audio kept from before the onset."""
+    end_silence_ms: Annotated[int, Field(ge=0, le=10_000)] = 500
+    """Non-speech that ends an utterance."""
+    min_speech_ms: Annotated[int, Field(ge=0, le=60_000)] = 150
+    """Utterances with less voiced audio are dropped."""
+    max_utterance_ms: Annotated[int, Field(ge=0, le=600_000)] = 10_000
+    """An utterance is cut here, whatever follows."""
+
+    @model_validator(mode="after")
+    def _lengths_fit(self) -> VadConfig:
+        if self.end_silence_ms < self.frame_ms:
+            raise RuleError(
+                "end_silence_ms", f"must be at least one frame ({self.frame_ms} ms), got {self.end_silence_ms}"
+            )
+        if self.max_utterance_ms <= self.speech_start_ms:
+            raise RuleError(
+                "max_utterance_ms", f"must be longer than voice.vad.speech_start_ms ({self.speech_start_ms} ms)"
+            )
+        return self
+
+
+class AsrConfig(Section):
+    prefix: ClassVar[str] = "voice.asr"
+
+    model_path: Annotated[Path | None, Field(strict=False)] = None
+    """None: ``$BABI_VOSK_MODEL``, then the installed model for `lang`."""
+    lang: StrictStr = "en"
+    mode: Annotated[AsrMode, Field(strict=False)] = AsrMode.BOTH
+    sample_rate: Literal[16000] = 16000
+    """Sources resample to it."""
+    early_commit_ms: Annotated[int, Field(ge=0, le=10_000)] = 30
+    """How long a partial that is exactly a command phrase must stay unchanged before it
+    is committed early (before the VAD's end-of-utterance silence); 0 turns early
+    commit off."""
+    early_commit_silence_ms: Annotated[int, Field(ge=0, le=10_000)] = 120
+    """Silence the VAD must have heard after the speech before an early commit: what
+    lets the grammar partial settle (see docs/voice.md for the measurements)."""
+    renew_after_s: Annotated[float, Field(ge=0, le=86_400, allow_inf_nan=False)] = 0.5
+    """Replace each KaldiRecognizer with a fresh one, between utterances, once it has
+    decoded this much audio (what keeps RSS near the loaded figure; see docs/voice.md);
+    0 never (vosk then renews after about 10 minutes itself)."""
+    command_end_silence_ms: Annotated[int, Field(ge=0, le=10_000)] = 200
+    """When the grammar partial is one command phrase with unknown words around it
+    ("[unk] come on"), which early commit refuses, end the utterance after this much
+    silence instead of the VAD's ``end_silence_ms``, and decide on the final results as
+    usual; 0 turns it off."""
+
+    @field_validator("model_path")
+    @classmethod
+    def _expand_user(cls, value: Path | None) -> Path | None:
+        return value.expanduser() if value is not None else None
+
+
+class CleanupConfig(Section):
+    """What the WebRTC cleanup stage does (`babi.voice.cleanup`)."""
+
+    prefix: ClassVar[str] = "voice"
+
+    noise_suppression: Annotated[int, Field(ge=0, le=4)] = 4
+    """0 off, 1 (mild) .. 4 (strongest); 4 measured best at 10 dB SNR (docs/voice.md)."""
+    auto_gain_dbfs: Annotated[int, Field(ge=0, le=31)] = 0
+    """0 off, else the level 1..31 dB below full scale the gain aims at."""
+
+    @property
+    def enabled(self) -> bool:
+        return bool(self.noise_suppression or self.auto_gain_dbfs)
+
+
+class VoiceConfig(Section):
+    prefix: ClassVar[str] = "voice"
+
     input: Literal["none", "mic"] = "none"
     """"mic": the daemon listens to the microphone all the time; "none": text only (and
     `babi listen FILE` requests)."""
-    device: str = ""
+    device: StrictStr = ""
     """Microphone: a device name, part of one, or an index; empty: the system default."""
     half_duplex: bool = True
     """While BaBi speaks, ignore what the microphone hears except the stop words."""
-    stop_words: tuple[str, ...] = ("stop",)
-    noise_suppression: int = 4
+    stop_words: Annotated[Strings, Field(min_length=1)] = ("stop",)
+    noise_suppression: Annotated[int, Field(ge=0, le=4)] = 4
     """WebRTC noise suppression before the VAD and the recognizer: 0 off, 1 (mild) .. 4."""
-    auto_gain_dbfs: int = 0
+    auto_gain_dbfs: Annotated[int, Field(ge=0, le=31)] = 0
     """WebRTC automatic gain towards this many dB below full scale: 0 off, 1 .. 31."""
-    vad: VadConfig = field(default_factory=VadConfig)
-    asr: AsrConfig = field(default_factory=AsrConfig)
-
-    def __post_init__(self) -> None:
-        self.cleanup  # checks the ranges, naming the key
+    vad: VadConfig = VadConfig()
+    asr: AsrConfig = AsrConfig()
 
     @property
-    def cleanup(self) -> Any:
+    def cleanup(self) -> CleanupConfig:
         """What `VoiceFrontEnd(cleanup=...)` takes."""
-        from babi.voice.cleanup import CleanupConfig
-
-        return CleanupConfig(self.noise_suppression, self.auto_gain_dbfs)
+        return CleanupConfig(noise_suppression=self.noise_suppression, auto_gain_dbfs=self.auto_gain_dbfs)
 
 
-@dataclass(frozen=True)
-class Config:
-    daemon: DaemonConfig = field(default_factory=DaemonConfig)
-    transport: TransportConfig = field(default_factory=TransportConfig)
-    emulator: EmulatorConfig = field(default_factory=EmulatorConfig)
-    motion: MotionConfig = field(default_factory=MotionConfig)
-    chat: ChatConfig = field(default_factory=ChatConfig)
-    speech: SpeechConfig = field(default_factory=SpeechConfig)
-    audio: AudioConfig = field(default_factory=AudioConfig)
-    face: FaceConfig = field(default_factory=FaceConfig)
-    commands: dict[str, Any] = field(default_factory=dict)
-    """commands.NAME = { phrases, reply, motion, preempt, stop }: adds or overrides commands
-    (checked by `babi.intents.commands_from_config`)."""
-    plugins: dict[str, dict[str, Any]] = field(default_factory=dict)
+# --- the whole file ---------------------------------------------------------------------
+
+
+class Config(Section):
+    daemon: DaemonConfig = DaemonConfig()
+    transport: TransportConfig = TransportConfig()
+    emulator: EmulatorConfig = EmulatorConfig()
+    motion: MotionConfig = MotionConfig()
+    chat: ChatConfig = ChatConfig()
+    speech: SpeechConfig = SpeechConfig()
+    audio: AudioConfig = AudioConfig()
+    face: FaceConfig = FaceConfig()
+    commands: dict[str, CommandConfig] = Field(default_factory=dict)
+    """commands.NAME = { phrases, reply, motion, preempt, stop }: adds or overrides commands."""
+    plugins: dict[str, dict[str, Any]] = Field(default_factory=dict)
     """plugins.NAME = { ... }: free-form settings handed to that plugin."""
-    voice: VoiceConfig = field(default_factory=VoiceConfig)
-    source: str = "<defaults>"
-    base_dir: Path = field(default_factory=Path.cwd)
+    voice: VoiceConfig = VoiceConfig()
+
+    _source: str = PrivateAttr(default="<defaults>")
+    _base_dir: Path = PrivateAttr(default_factory=Path.cwd)
+    _locator: _Locator | None = PrivateAttr(default=None)
+
+    @property
+    def source(self) -> str:
+        """The file this came from, or ``<defaults>``."""
+        return self._source
+
+    @property
+    def base_dir(self) -> Path:
+        """Relative paths in the file are relative to this (the file's directory)."""
+        return self._base_dir
 
     def resolve(self, path: str) -> Path:
         """A path from the config, relative to the config file's directory."""
         p = Path(os.path.expanduser(path))
         return p if p.is_absolute() else self.base_dir / p
 
+    def where(self, key: str) -> str:
+        """``file:line`` of `key` (just the file when it is not written there)."""
+        return self._locator.where(key) if self._locator is not None else self.source
 
-def load_config(path: str | Path | None = None) -> Config:
-    """Load `path` (or the embedded defaults when None) into a `Config`."""
+    def error(self, key: str, message: str) -> ConfigError:
+        """A `ConfigError` about `key`, for rules only the running daemon can check
+        (a command's motion exists once plugins have loaded)."""
+        return ConfigError(f"{self.where(key)}: {key}: {message}", key=key)
+
+    def with_values(self, overrides: Mapping[str, Any]) -> Config:
+        """This config with `overrides` (nested tables) merged in and checked again."""
+        data = _merge(self.model_dump(exclude_unset=True), overrides)
+        return _bind(data, source=self.source, base_dir=self.base_dir, locator=self._locator)
+
+
+def bind_section(model: type[S], data: Any, *, key: str, source: str) -> S:
+    """`data` (one table, e.g. from a plugin) checked as `model`; errors name `key` in `source`."""
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{source}: {key}: must be a table, got {_kind(data)}", key=key)
+    token = _BINDING.set(True)
+    try:
+        return model.model_validate(dict(data))
+    except ValidationError as exc:
+        raise _config_error(exc, root=model, prefix=key, source=source, locate=None) from None
+    finally:
+        _BINDING.reset(token)
+
+
+def load_config(path: str | Path | None = None, *, overrides: Mapping[str, Any] | None = None) -> Config:
+    """Load `path` (or the embedded defaults when None) into a `Config`; `overrides`
+    (from the command line) are merged in before checking, so their rules hold too."""
     if path is None:
-        return Config()
+        return _bind(dict(overrides or {}), source="<defaults>", base_dir=Path.cwd(), locator=None)
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        raw = path.read_bytes()
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read config: {exc.strerror or exc}") from None
-    return parse_config(text, source=str(path), base_dir=path.resolve().parent)
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"{path}: not a UTF-8 text file (byte {exc.start} is {raw[exc.start : exc.start + 1]!r}); "
+            "a config is TOML text, saved as UTF-8"
+        ) from None
+    return parse_config(text, source=str(path), base_dir=path.resolve().parent, overrides=overrides)
 
 
-def parse_config(text: str, *, source: str = "<string>", base_dir: Path | None = None) -> Config:
+def parse_config(
+    text: str, *, source: str = "<string>", base_dir: Path | None = None, overrides: Mapping[str, Any] | None = None
+) -> Config:
+    if "\x00" in text:
+        raise ConfigError(f"{source}: not a text file (it holds NUL bytes); a config is TOML text, saved as UTF-8")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{source}: not valid TOML: {exc}") from None
-    locator = _Locator(text, source)
+    if overrides:
+        data = _merge(data, overrides)
+    return _bind(data, source=source, base_dir=base_dir or Path.cwd(), locator=_Locator(text, source))
+
+
+def _bind(data: dict[str, Any], *, source: str, base_dir: Path, locator: _Locator | None) -> Config:
+    token = _BINDING.set(True)
     try:
-        values = _build_fields(Config, data, "", locator, skip={"source", "base_dir"})
-        _check_chat(values.get("chat", ChatConfig()), locator)
-        if "commands" in values:
-            from babi.intents import commands_from_config
-
-            try:
-                commands_from_config(values["commands"], source=source)
-            except ConfigError as exc:
-                name = str(exc).split("commands.", 1)[-1].split(" ", 1)[0].split(".", 1)[0].rstrip(":")
-                raise ConfigError(f"{locator.where('commands.' + name)}: {str(exc).split(': ', 1)[-1]}") from None
-        return Config(**values, source=source, base_dir=base_dir or Path.cwd())
-    except ConfigError:
-        raise
-    except (TypeError, ValueError) as exc:  # pragma: no cover - a dataclass bug, not user input
-        raise ConfigError(f"{source}: {exc}") from None
+        config = Config.model_validate(data)
+    except ValidationError as exc:
+        raise _config_error(
+            exc, root=Config, prefix="", source=source, locate=locator.where if locator else None
+        ) from None
+    finally:
+        _BINDING.reset(token)
+    config._source = source
+    config._base_dir = base_dir
+    config._locator = locator
+    return config
 
 
-def _check_chat(chat: ChatConfig, locator: _Locator) -> None:
-    if chat.timeout_s <= 0:
-        raise locator.error("chat.timeout_s", f"must be > 0, got {chat.timeout_s}")
-    if chat.history_turns < 0:
-        raise locator.error("chat.history_turns", f"must be >= 0, got {chat.history_turns}")
-    if chat.api_key_env and not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", chat.api_key_env):
-        raise locator.error(
-            "chat.api_key_env",
-            "must be the NAME of an environment variable (e.g. OPENAI_API_KEY), never the key itself",
-        )
+def _merge(base: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
+    merged = dict(base)
+    for key, value in overrides.items():
+        if isinstance(value, Mapping) and isinstance(merged.get(key), Mapping):
+            merged[key] = _merge(merged[key], value)
+        else:
+            merged[key] = value
+    return merged
+
+
+# --- errors that say where --------------------------------------------------------------
+
+
+def _config_error(
+    exc: ValidationError, *, root: type[BaseModel], prefix: str, source: str | None, locate: Any | None
+) -> ConfigError:
+    """The first error of `exc` as babi says it: ``file:line: key: what is wrong``."""
+    error = exc.errors(include_url=False)[0]
+    loc = [str(part) for part in error["loc"]]
+    ctx = error.get("ctx") or {}
+    cause = ctx.get("error")
+    if isinstance(cause, RuleError):
+        loc.append(cause.key)
+    key = ".".join(part for part in [prefix, *loc] if part)
+    known = _known_keys(root, error["loc"][:-1]) if error["type"] == "extra_forbidden" else ()
+    message = _message(error, cause, known=known, field=_field_at(root, error["loc"]))
+    where = locate(key) if locate is not None else (source or "")
+    return ConfigError(f"{where}: {key}: {message}" if where else f"{key}: {message}", key=key)
+
+
+def _known_keys(root: type[BaseModel], loc: tuple[int | str, ...]) -> Iterable[str]:
+    """The keys the table at `loc` may hold, for "unknown key" errors."""
+    model: type[BaseModel] = root
+    parts = list(loc)
+    while parts:
+        field = model.model_fields.get(str(parts.pop(0)))
+        if field is None:
+            return ()
+        annotation = field.annotation
+        if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+            model = annotation
+            continue
+        args = get_args(annotation)
+        if get_origin(annotation) is dict and args and isinstance(args[1], type) and issubclass(args[1], BaseModel):
+            model = args[1]
+            if parts:
+                parts.pop(0)  # the table's own name (commands.NAME)
+            continue
+        return ()
+    return sorted(model.model_fields)
+
+
+def _field_at(root: type[BaseModel], loc: tuple[int | str, ...]) -> Any:
+    """The pydantic FieldInfo at `loc`, or None (inside a list, a free-form table, ...)."""
+    model: Any = root
+    field = None
+    parts = list(loc)
+    while parts:
+        if not (isinstance(model, type) and issubclass(model, BaseModel)):
+            return None
+        field = model.model_fields.get(str(parts.pop(0)))
+        if field is None:
+            return None
+        annotation = field.annotation
+        args = get_args(annotation)
+        if get_origin(annotation) is dict and args and parts:
+            parts.pop(0)
+            annotation = args[1]
+        model = annotation
+    return field
+
+
+def _range(field: Any) -> tuple[Any, Any] | None:
+    """(lowest, highest) allowed, when the field declares both bounds."""
+    low = high = None
+    for item in getattr(field, "metadata", ()):
+        low = getattr(item, "ge", low)
+        high = getattr(item, "le", high)
+    return (low, high) if low is not None and high is not None else None
+
+
+def _message(error: Any, cause: BaseException | None, *, known: Iterable[str], field: Any = None) -> str:
+    kind = error["type"]
+    ctx = error.get("ctx") or {}
+    value = error.get("input")
+    if kind == "extra_forbidden":
+        return "unknown key" + (f" (known keys here: {', '.join(known)})" if known else "")
+    if kind == "missing":
+        return "is required"
+    if isinstance(cause, ValueError):
+        return str(cause)
+    simple = {
+        "int_type": "must be a whole number",
+        "int_from_float": "must be a whole number",
+        "float_type": "must be a number",
+        "bool_type": "must be true or false",
+        "string_type": "must be a string",
+        "tuple_type": "must be a list",
+        "list_type": "must be a list",
+        "dict_type": "must be a table",
+        "model_type": "must be a table",
+        "model_attributes_type": "must be a table",
+        "finite_number": "must be a finite number",
+        "path_type": "must be a path (a string)",
+        "enum": f"must be one of {ctx.get('expected', '')}",
+    }
+    if kind in simple:
+        return f"{simple[kind]}, got {_kind(value)}"
+    if kind == "literal_error":
+        return f"must be one of {str(ctx.get('expected', '')).replace(' or ', ', ')}, got {value!r}"
+    bounds = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}
+    span = _range(field)
+    if kind in bounds and span is not None and getattr(field, "annotation", None) is int:
+        return f"must be {span[0]}..{span[1]}, got {value!r}"
+    if kind in bounds:
+        limit = next(iter(ctx.values()), "")
+        shown = f"{limit:g}" if isinstance(limit, int | float) else limit
+        return f"must be {bounds[kind]} {shown}, got {value!r}"
+    if kind == "too_short":
+        return "must not be empty"
+    if kind == "string_pattern_mismatch":
+        return f"{value!r} does not have the expected form ({ctx.get('pattern', '')})"
+    return str(error["msg"]).removeprefix("Value error, ")
+
+
+def _kind(value: Any) -> str:
+    names = {bool: "a boolean", int: "a number", float: "a number", str: "a string", list: "a list", dict: "a table"}
+    if isinstance(value, float) and not math.isfinite(value):
+        return repr(value)
+    return names.get(type(value), type(value).__name__) + f" ({value!r})"
 
 
 class _Locator:
@@ -259,6 +765,14 @@ class _Locator:
 
     def where(self, dotted: str) -> str:
         parts = dotted.split(".")
+        for depth in range(len(parts), 0, -1):
+            line = self._line(".".join(parts[:depth]))
+            if line is not None:
+                return f"{self.source}:{line}"
+        return self.source
+
+    def _line(self, dotted: str) -> int | None:
+        parts = dotted.split(".")
         leaf = re.escape(parts[-1])
         section = ".".join(parts[:-1])
         current = ""
@@ -266,143 +780,29 @@ class _Locator:
             stripped = line.strip()
             header = re.match(r"^\[\[?\s*([^\]]+?)\s*\]\]?", stripped)
             if header:
-                current = header.group(1).replace('"', "").replace(" ", "")
+                current = header.group(1).replace('"', "").replace("'", "").replace(" ", "")
                 if current == dotted:
-                    return f"{self.source}:{number}"
+                    return number
                 continue
             if current == section and re.match(rf"^[\"']?{leaf}[\"']?\s*=", stripped):
-                return f"{self.source}:{number}"
+                return number
             if re.match(rf"^{re.escape(dotted)}\s*=", stripped):
-                return f"{self.source}:{number}"
-        return self.source
-
-    def error(self, dotted: str, message: str) -> ConfigError:
-        return ConfigError(f"{self.where(dotted)}: {dotted}: {message}")
-
-
-def _build_fields(
-    cls: type,
-    data: Any,
-    prefix: str,
-    locator: _Locator,
-    *,
-    skip: set[str] = frozenset(),  # type: ignore[assignment]
-) -> dict[str, Any]:
-    if not isinstance(data, dict):
-        raise locator.error(prefix.rstrip("."), "must be a table")
-    hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls) if f.name not in skip}
-    unknown = sorted(set(data) - set(fields))
-    if unknown:
-        key = f"{prefix}{unknown[0]}"
-        raise locator.error(key, f"unknown key (known keys here: {', '.join(sorted(fields))})")
-    values: dict[str, Any] = {}
-    for name, value in data.items():
-        key = f"{prefix}{name}"
-        values[name] = _convert(hints[name], value, key, locator)
-    if dataclasses.is_dataclass(cls):
-        try:
-            cls(**values)
-        except ConfigError as exc:
-            # A __post_init__ check: point at the key it names.
-            message = str(exc)
-            named = message.split(" ", 1)[0]
-            raise ConfigError(f"{locator.where(named)}: {message}") from None
-    return values
+                return number
+            if (
+                section
+                and current == ".".join(parts[:-2])
+                and re.match(rf"^{re.escape(parts[-2])}\s*=.*\b{leaf}\b", stripped)
+            ):
+                return number
+        return None
 
 
-def _convert(hint: Any, value: Any, key: str, locator: _Locator) -> Any:
-    origin = typing.get_origin(hint)
-    args = typing.get_args(hint)
-    if dataclasses.is_dataclass(hint):
-        return hint(**_build_fields(hint, value, f"{key}.", locator))
-    if origin is Literal:
-        if value not in args:
-            raise locator.error(key, f"must be one of {', '.join(map(repr, args))}, got {value!r}")
-        return value
-    if origin is tuple:
-        if not isinstance(value, list):
-            raise locator.error(key, f"must be a list, got {_kind(value)}")
-        return tuple(_convert(args[0], item, f"{key}[{i}]", locator) for i, item in enumerate(value))
-    if origin is dict:
-        if not isinstance(value, dict):
-            raise locator.error(key, f"must be a table, got {_kind(value)}")
-        return {str(k): _convert(args[1], v, f"{key}.{k}", locator) for k, v in value.items()}
-    if origin in (typing.Union, types.UnionType):
-        for option in args:
-            try:
-                return _convert(option, value, key, locator)
-            except ConfigError:
-                continue
-        raise locator.error(key, f"has the wrong type ({_kind(value)})")
-    if hint is Any or hint is object:
-        return value
-    if isinstance(hint, type) and issubclass(hint, enum.Enum):
-        options = [m.value for m in hint]
-        if value not in options:
-            raise locator.error(key, f"must be one of {', '.join(map(repr, options))}, got {value!r}")
-        return hint(value)
-    if hint is Path:
-        if not isinstance(value, str) or not value:
-            raise locator.error(key, f"must be a path (a non-empty string), got {_kind(value)}")
-        return Path(os.path.expanduser(value))
-    if hint is bool:
-        if not isinstance(value, bool):
-            raise locator.error(key, f"must be true or false, got {_kind(value)}")
-        return value
-    if hint is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise locator.error(key, f"must be a whole number, got {_kind(value)}")
-        return value
-    if hint is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise locator.error(key, f"must be a number, got {_kind(value)}")
-        return float(value)
-    if hint is str:
-        if not isinstance(value, str):
-            raise locator.error(key, f"must be a string, got {_kind(value)}")
-        return value
-    raise locator.error(key, f"unsupported type {hint!r}")  # pragma: no cover
-
-
-def _kind(value: Any) -> str:
-    return {
-        bool: "a boolean",
-        int: "a number",
-        float: "a number",
-        str: "a string",
-        list: "a list",
-        dict: "a table",
-    }.get(type(value), type(value).__name__) + f" ({value!r})"
-
-
-def _one_of(key: str, value: str, options: tuple[str, ...]) -> None:
-    if value not in options:
-        raise ConfigError(f"{key} must be one of {', '.join(map(repr, options))}, got {value!r}")
-
-
-def _positive(key: str, value: float) -> None:
-    if isinstance(value, bool) or value <= 0:
-        raise ConfigError(f"{key} must be > 0, got {value!r}")
-
-
-def default_socket_path(env: typing.Mapping[str, str] | None = None) -> Path:
-    env = os.environ if env is None else env
-    if env.get("BABI_SOCKET"):
-        return Path(env["BABI_SOCKET"])
-    if env.get("RUNTIME_DIRECTORY"):
-        return Path(env["RUNTIME_DIRECTORY"].split(":")[0]) / "babi.sock"
-    if env.get("XDG_RUNTIME_DIR"):
-        return Path(env["XDG_RUNTIME_DIR"]) / "babi" / "babi.sock"
-    return Path(f"/tmp/babi-{os.getuid()}") / "babi.sock"
-
-
-def socket_path(config: Config, override: str | None = None) -> Path:
+def socket_path(config: Config | None, override: str | None = None) -> Path:
     """--socket beats $BABI_SOCKET beats daemon.socket beats the runtime-dir default."""
     if override:
         return Path(override)
     if os.environ.get("BABI_SOCKET"):
         return Path(os.environ["BABI_SOCKET"])
-    if config.daemon.socket:
+    if config is not None and config.daemon.socket:
         return config.resolve(config.daemon.socket)
     return default_socket_path()

@@ -110,7 +110,7 @@ class Daemon:
             player=self._player_override or create_player(config.audio),
             scheduler_config=scheduler_config(config),
             backoff=backoff(config),
-            spawn=self.tasks.spawn,
+            spawn=self.tasks.spawn_owned,
         )
         await self.body.start()
         self._closers.append(self.body.close)
@@ -188,13 +188,15 @@ class Daemon:
         commands = merge_commands(
             DEFAULT_COMMANDS,
             self.plugins.registry.commands,
-            commands_from_config(config.commands, source=config.source),
+            commands_from_config(config.commands, source=config.source, locate=config.where),
         )
         for command in commands:
             if command.motion is not None:
                 try:
                     motions[command.motion]
                 except BabiError as exc:
+                    if command.name in config.commands:
+                        raise config.error(f"commands.{command.name}.motion", str(exc)) from None
                     raise ConfigError(f"command {command.name!r} plays an unknown motion: {exc}") from None
         return IntentMatcher(commands, language=config.daemon.language)
 
@@ -252,21 +254,14 @@ class Daemon:
         if factory is not None:
             return factory(config)
         if kind == "serial":
-            from babi.transport.serial import SerialConfig, SerialTransport
+            from babi.transport.serial import SerialTransport
 
-            if not config.transport.serial.port:
-                raise ConfigError(
-                    f'{config.source}: transport.kind is "serial" but transport.serial.port is empty '
-                    "(set it, or pass --port)"
-                )
-            return SerialTransport(
-                SerialConfig(port=config.transport.serial.port, baudrate=config.transport.serial.baudrate)
-            )
+            return SerialTransport(config.transport.serial)
         if kind == "ble":
             from babi.events import ChipNotification
-            from babi.transport.ble import BleTransport, ble_config
+            from babi.transport.ble import BleTransport
 
-            ble = BleTransport(ble_config(config.transport.ble))
+            ble = BleTransport(config.transport.ble)
             ble.set_notification_callback(
                 lambda data: self.bus.publish(
                     ChipNotification(t=asyncio.get_running_loop().time(), transport=ble.name, data=bytes(data))

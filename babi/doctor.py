@@ -146,7 +146,8 @@ async def check_transport(config: Config, port: str | None = None) -> Finding:
                 f"no permission to use {path} (group {group}, mode {stat.filemode(st.st_mode)})",
                 f"sudo usermod -aG {group} $USER, then log in again",
             )
-        from babi.transport.serial import SerialConfig, SerialTransport
+        from babi.config import SerialConfig
+        from babi.transport.serial import SerialTransport
 
         transport = SerialTransport(
             SerialConfig(port=path, baudrate=config.transport.serial.baudrate, open_timeout_s=3)
@@ -161,14 +162,9 @@ async def check_transport(config: Config, port: str | None = None) -> Finding:
     if kind == "ble":
         from bleak import BleakScanner
 
-        from babi.transport.ble import ble_config, bluetooth_error
+        from babi.transport.ble import bluetooth_error
 
-        try:
-            ble = ble_config(config.transport.ble)
-        except BabiError as exc:
-            return Finding(
-                "body", False, str(exc), "set transport.ble.address (from `babi scan`) or transport.ble.name"
-            )
+        ble = config.transport.ble
         try:
             async with asyncio.timeout(10):
                 scanner = BleakScanner(**ble.bluez_args())

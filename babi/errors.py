@@ -42,7 +42,15 @@ class LinkLostError(TransportError):
 
 
 class ConfigError(BabiError):
-    """A config file or value that is wrong; the message names the key and the file."""
+    """A config file or value that is wrong; the message names the key and the file.
+
+    `key` is the dotted key (``chat.timeout_s``) when one is to blame, for callers that
+    act on it (a test, a config editor) without reading the message.
+    """
+
+    def __init__(self, message: str, *, key: str | None = None) -> None:
+        super().__init__(message)
+        self.key = key
 
 
 class ModelError(BabiError):

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import re
 import unicodedata
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -222,53 +222,26 @@ def merge_commands(*lists: Iterable[Command]) -> list[Command]:
     return list(merged.values())
 
 
-def commands_from_config(table: Mapping[str, Any], *, source: str = "config") -> list[Command]:
-    """Build commands from a ``[commands.<name>]`` table.
+def commands_from_config(
+    table: Mapping[str, Any], *, source: str = "config", locate: Callable[[str], str] | None = None
+) -> list[Command]:
+    """Build commands from ``[commands.<name>]`` tables: `babi.config.CommandConfig`s, or plain
+    mappings of that shape (a plugin's settings). Errors name the file (`source`, or the
+    line `locate` finds), the command and the key."""
+    from babi.config import CommandConfig, bind_section
 
-    Each entry: ``phrases = {en = [...], zh = [...]}`` (or a plain list, taken as
-    English), optional ``reply = {en = "...", zh = "..."}`` (or a string), ``motion``,
-    ``preempt`` and ``stop``. Errors name the file (`source`), command and key.
-    """
     commands = []
     for name, entry in table.items():
-        where = f"{source}: commands.{name}"
-        if not isinstance(entry, Mapping):
-            raise ConfigError(f"{where} must be a table, got {type(entry).__name__}")
-        unknown = set(entry) - {"phrases", "reply", "motion", "preempt", "stop"}
-        if unknown:
-            raise ConfigError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}")
-        phrases = entry.get("phrases")
-        if isinstance(phrases, (list, tuple)):
-            phrases = {"en": phrases}
-        if not isinstance(phrases, Mapping) or not phrases:
-            raise ConfigError(f"{where}.phrases must be a list or a table of lists per language")
-        for lang, items in phrases.items():
-            if not isinstance(items, (list, tuple)) or not all(isinstance(p, str) for p in items):
-                raise ConfigError(f"{where}.phrases.{lang} must be a list of strings")
-        reply = entry.get("reply", {})
-        if isinstance(reply, str):
-            reply = {"en": reply}
-        if not isinstance(reply, Mapping) or not all(isinstance(v, str) for v in reply.values()):
-            raise ConfigError(f"{where}.reply must be a string or a table of strings per language")
-        motion = entry.get("motion")
-        if motion is not None and not isinstance(motion, str):
-            raise ConfigError(f"{where}.motion must be a motion name, got {motion!r}")
-        flags = {}
-        for key in ("preempt", "stop"):
-            if key in entry:
-                if not isinstance(entry[key], bool):
-                    raise ConfigError(f"{where}.{key} must be true or false, got {entry[key]!r}")
-                flags[key] = entry[key]
+        key = f"commands.{name}"
+        where = locate(key) if locate is not None else source
+        if isinstance(entry, CommandConfig):
+            spec = entry
+        else:
+            spec = bind_section(CommandConfig, entry, key=key, source=source)
         try:
             commands.append(
-                Command(
-                    str(name),
-                    {str(k): tuple(v) for k, v in phrases.items()},
-                    dict(reply),
-                    motion,
-                    **flags,
-                )
+                Command(str(name), dict(spec.phrases), dict(spec.reply), spec.motion, spec.preempt, spec.stop)
             )
         except ConfigError as exc:
-            raise ConfigError(f"{where}: {exc}") from None
+            raise ConfigError(f"{where}: {key}: {exc}", key=key) from None
     return commands

@@ -186,10 +186,15 @@ class MotionScheduler:
         while True:
             run = await self._queue.get()
             self._current = run
-            self._current_task = asyncio.create_task(self._play(run), name=f"babi-motion-{run.motion.name}")
+            self._current_task = task = asyncio.create_task(self._play(run), name=f"babi-motion-{run.motion.name}")
             try:
-                await asyncio.wait({self._current_task})
+                await asyncio.wait({task})
             finally:
+                if not task.done():
+                    # The worker itself is being cancelled: the motion must not outlive it,
+                    # and its own cleanup is what leaves the motors at 00000+.
+                    task.cancel("scheduler stopped")
+                    await asyncio.wait({task})
                 self._current = None
                 self._current_task = None
 

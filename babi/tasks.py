@@ -27,8 +27,16 @@ class TaskSupervisor:
         self.failures: list[tuple[str, BaseException]] = []
 
     def spawn(self, coro: Coroutine[Any, Any, Any], name: str) -> asyncio.Task[Any]:
-        task = asyncio.create_task(coro, name=f"babi-{name}")
+        """A task this supervisor watches and cancels at `close`."""
+        task = self.spawn_owned(coro, name)
         self._tasks.add(task)
+        return task
+
+    def spawn_owned(self, coro: Coroutine[Any, Any, Any], name: str) -> asyncio.Task[Any]:
+        """A task this supervisor watches; its owner ends it (the scheduler's worker, the
+        link supervisor: their own close stops the motors in order, which a bulk cancel
+        must not pre-empt)."""
+        task = asyncio.create_task(coro, name=f"babi-{name}")
         task.add_done_callback(self._ended)
         return task
 
@@ -55,7 +63,7 @@ class TaskSupervisor:
 
 def spawn_task(coro: Coroutine[Any, Any, Any], name: str) -> asyncio.Task[Any]:
     """The default `Spawn` outside the daemon: a task whose error is at least logged."""
-    return _DEFAULT.spawn(coro, name)
+    return _DEFAULT.spawn_owned(coro, name)
 
 
 _DEFAULT = TaskSupervisor()

@@ -47,7 +47,39 @@ THESIS_ZH = [
     "牛顿第一定律是什么?",
     "说个笑话。",
 ]
-WORDS = ["the", "robot", "please", "could", "you", "now", "and", "then", "a", "little", "box", "happy", "tell", "me", "about", "why", "where", "is", "my", "friend", "today", "we", "are", "going", "to", "play", "in", "the", "garden", "with", "music"]
+WORDS = [
+    "the",
+    "robot",
+    "please",
+    "could",
+    "you",
+    "now",
+    "and",
+    "then",
+    "a",
+    "little",
+    "box",
+    "happy",
+    "tell",
+    "me",
+    "about",
+    "why",
+    "where",
+    "is",
+    "my",
+    "friend",
+    "today",
+    "we",
+    "are",
+    "going",
+    "to",
+    "play",
+    "in",
+    "the",
+    "garden",
+    "with",
+    "music",
+]
 PHRASES = ["open", "dance", "turn around", "don't open", "stop", "come here", "sing a song"]
 
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import os
 from pathlib import Path
 
@@ -15,10 +14,7 @@ REPO = Path(__file__).resolve().parent.parent
 
 
 def comparable(config: Config) -> dict:
-    data = dataclasses.asdict(config)
-    data.pop("source")
-    data.pop("base_dir")
-    return data
+    return config.model_dump()
 
 
 def test_the_documented_config_file_is_exactly_the_defaults() -> None:
@@ -43,24 +39,24 @@ def test_every_default_key_is_documented_in_config_toml() -> None:
         assert f"[{section}]" in text
     config = Config()
     for section in ("daemon", "emulator", "motion", "speech", "audio", "face"):
-        for f in dataclasses.fields(getattr(config, section)):
-            if f.name not in ("lexicon",):
-                assert f"\n{f.name} = " in text, f"{section}.{f.name} is not documented in config.toml"
+        for name in type(getattr(config, section)).model_fields:
+            if name not in ("lexicon",):
+                assert f"\n{name} = " in text, f"{section}.{name} is not documented in config.toml"
 
 
 @pytest.mark.parametrize(
     ("text", "message"),
     [
         ('[daemon]\nlangauge = "en"\n', r"x.toml:2: daemon.langauge: unknown key"),
-        ('[daemon]\nlanguage = "fr"\n', r"x.toml:2: daemon.language must be one of 'en', 'zh', got 'fr'"),
+        ('[daemon]\nlanguage = "fr"\n', r"x.toml:2: daemon.language: must be one of 'en', 'zh', got 'fr'"),
         ('\n\n[transport.serial]\nbaudrate = "fast"\n', r"x.toml:4: transport.serial.baudrate: must be a whole number"),
-        ("[motion]\nkeepalive_s = -1\n", r"x.toml:2: motion.keepalive_s must be >= 0"),
+        ("[motion]\nkeepalive_s = -1\n", r"x.toml:2: motion.keepalive_s: must be >= 0"),
         ('[motion]\nfiles = "a.toml"\n', r"motion.files: must be a list"),
         ("[chat]\ntimeout_s = 0\n", r"x.toml:2: chat.timeout_s: must be > 0"),
         ('[chat]\napi_key_env = "sk-live-123 456"\n', r"chat.api_key_env: must be the NAME of an environment variable"),
         ("[transport]\nkind = 'usb'\n", r"transport.kind: must be one of"),
         ("nonsense = 1\n", r"x.toml:1: nonsense: unknown key"),
-        ("[commands.wave]\nphrases = 3\n", r"x.toml:1: commands.wave.phrases must be a list"),
+        ("[commands.wave]\nphrases = 3\n", r"x.toml:2: commands.wave.phrases: must be a table"),
         ("[face]\nenabled = 1\n", r"face.enabled: must be true or false"),
         ("[daemon\n", r"x.toml: not valid TOML"),
     ],

@@ -187,15 +187,15 @@ def test_commands_from_config():
 @pytest.mark.parametrize(
     ("table", "message"),
     [
-        ({"wave": "x"}, r"commands.wave must be a table"),
-        ({"wave": {"phrases": []}}, r"commands.wave: .*has no phrases"),
-        ({"wave": {"phrases": 7}}, r"commands.wave.phrases must be"),
-        ({"wave": {"phrases": {"en": "wave"}}}, r"commands.wave.phrases.en must be a list"),
-        ({"wave": {"phrases": ["wave"], "motion": 3}}, r"commands.wave.motion must be"),
-        ({"wave": {"phrases": ["wave"], "preempt": "yes"}}, r"commands.wave.preempt must be true or false"),
-        ({"wave": {"phrases": ["wave"], "colour": "red"}}, r"unknown key\(s\) colour"),
-        ({"wave": {"phrases": ["?!"]}}, r"commands.wave: .*empty after normalisation"),
-        ({"wave": {"phrases": ["wave"], "reply": 5}}, r"commands.wave.reply must be"),
+        ({"wave": "x"}, r"commands.wave: must be a table"),
+        ({"wave": {"phrases": []}}, r"commands.wave.phrases: .*has no phrases"),
+        ({"wave": {"phrases": 7}}, r"commands.wave.phrases: must be"),
+        ({"wave": {"phrases": {"en": "wave"}}}, r"commands.wave.phrases.en: must be a list"),
+        ({"wave": {"phrases": ["wave"], "motion": 3}}, r"commands.wave.motion: must be"),
+        ({"wave": {"phrases": ["wave"], "preempt": "yes"}}, r"commands.wave.preempt: must be true or false"),
+        ({"wave": {"phrases": ["wave"], "colour": "red"}}, r"commands.wave.colour: unknown key"),
+        ({"wave": {"phrases": ["?!"]}}, r"commands.wave.phrases: .*empty after normalisation"),
+        ({"wave": {"phrases": ["wave"], "reply": 5}}, r"commands.wave.reply: must be"),
     ],
 )
 def test_config_errors_name_file_and_key(table, message):

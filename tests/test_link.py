@@ -150,7 +150,8 @@ def test_daemon_answers_body_not_connected_and_status_says_why(tmp_path: Path) -
 
 
 async def test_ble_link_dropped_mid_dance_refuses_then_reconnects_with_stop_first() -> None:
-    from babi.transport.ble import BleConfig, BleTransport
+    from babi.config import BleConfig
+    from babi.transport.ble import BleTransport
     from tests.transport.ble.fake_bleak import FakePeripheral, FakeRadio
 
     radio = FakeRadio()

@@ -215,3 +215,26 @@ async def test_audio_tracks_start_with_the_motor_tracks_and_stop_at_the_end() ->
     assert player.events[0] == ("play sing.wav", started[0])
     assert player.events[1][0] == "cut"
     assert player.events[1][1] - started[0] == pytest.approx(6.4)
+
+
+async def test_a_cancelled_worker_takes_its_motion_with_it_and_stops_the_motors() -> None:
+    tasks: list[asyncio.Task[None]] = []
+
+    def spawn(coro, name):  # what the daemon's supervisor does: a task someone else may cancel
+        task = asyncio.create_task(coro, name=name)
+        tasks.append(task)
+        return task
+
+    transport = EmulatorTransport(Emulator(watchdog_s=2.0))
+    await transport.open()
+    scheduler = MotionScheduler(transport, config=VIRTUAL, spawn=spawn)
+    await scheduler.start()
+    await scheduler.play(LIB["dance"])
+    await asyncio.sleep(1.0)
+    (worker,) = tasks
+    worker.cancel()
+    await asyncio.wait({worker})
+    await asyncio.sleep(3.0)  # an orphaned motion would go on sending codes here
+    codes = received(transport)
+    assert codes[-1][1] == "00000+" and codes[-1][0] == pytest.approx(1.0)
+    assert transport.emulator.motors.is_stop

@@ -4,7 +4,8 @@
 in `FallbackChat` so the offline `BuiltinResponder` answers whenever the server cannot.
 """
 
-from babi.chat.backend import PERSONA, ChatBackend, ChatConfig, ChatHistory, Turn, chat_messages
+from babi.chat.backend import ChatBackend, ChatHistory, Turn, chat_messages
+from babi.config import PERSONA, ChatConfig
 from babi.chat.builtin import BuiltinResponder, Rule, default_rules
 from babi.chat.fallback import FallbackChat
 from babi.chat.http import HttpChat, make_http_client

@@ -13,7 +13,8 @@ from typing import Any
 
 import httpx
 
-from babi.chat.backend import PERSONA, Turn, chat_messages
+from babi.chat.backend import Turn, chat_messages
+from babi.config import PERSONA
 from babi.errors import ChatError, ConfigError
 
 

@@ -6,7 +6,8 @@ from collections.abc import Callable
 
 import httpx
 
-from babi.chat.backend import ChatBackend, ChatConfig
+from babi.chat.backend import ChatBackend
+from babi.config import ChatConfig
 from babi.chat.builtin import BuiltinResponder
 from babi.chat.fallback import FallbackChat
 from babi.chat.ollama import OllamaChat

@@ -3,22 +3,43 @@
 Each module in this package adds one group of subcommands through
 ``register(subparsers)``; `main` finds them all, so a new command group needs no edit
 here. A handler gets the parsed arguments and returns the exit code.
+
+A command that talks to the daemon must start fast (`babi say open` is answered by the
+daemon in about a millisecond), so `main` imports only the module of the command it was
+given when `FAST` names it, and the modules import their heavy parts inside the handlers.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
-import logging
-import pkgutil
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
 from babi import __version__
 from babi.errors import BabiError
 
+FAST = {
+    "run": "daemon",
+    "say": "daemon",
+    "status": "daemon",
+    "stop": "daemon",
+}
+"""Commands whose module is imported alone; any other command loads every module."""
 
-def build_parser() -> argparse.ArgumentParser:
+CLIENTS = ("say", "status", "stop")
+"""Commands that only ask the daemon: they log nothing, so they do not set logging up."""
+
+
+def _modules(only: str | None) -> Iterable[str]:
+    if only in FAST:
+        return [FAST[only]]
+    import pkgutil
+
+    return sorted(info.name for info in pkgutil.iter_modules(__path__) if not info.name.startswith("_"))
+
+
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="babi",
         description="Host software for the BaBi transformable phone robot.",
@@ -26,10 +47,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"babi {__version__}")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv for debug)")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
-        if info.name.startswith("_"):
-            continue
-        module = importlib.import_module(f"{__name__}.{info.name}")
+    for name in _modules(only):
+        module = importlib.import_module(f"{__name__}.{name}")
         register = getattr(module, "register", None)
         if register is not None:
             register(subparsers)
@@ -37,10 +56,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    command = next((arg for arg in argv if not arg.startswith("-")), None)
+    parser = build_parser(only=command)
     args = parser.parse_args(argv)
-    level = logging.WARNING - 10 * args.verbose
-    logging.basicConfig(level=max(level, logging.DEBUG), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    if command not in CLIENTS or args.verbose:
+        import logging
+
+        level = logging.WARNING - 10 * args.verbose
+        logging.basicConfig(level=max(level, logging.DEBUG), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     func = getattr(args, "func", None)
     if func is None:
         parser.print_help()
@@ -52,6 +76,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:
+        # `babi status | head -1`: the reader left; say nothing more, as cat and ls do.
+        _quiet_stdout()
+        return 0
+
+
+def _quiet_stdout() -> None:
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except OSError:
+        pass
 
 
 if __name__ == "__main__":

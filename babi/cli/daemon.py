@@ -3,15 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import asyncio
-import dataclasses
 import json
-import logging
 import sys
 from pathlib import Path
+from typing import Any
 
-from babi.client import request
-from babi.config import load_config, socket_path
+from babi.client import request_sync
 from babi.errors import BabiError
 
 
@@ -47,32 +44,49 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _client_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--socket", help="control socket path (default: $BABI_SOCKET, the runtime dir)")
     parser.add_argument("--config", type=Path, help="config file, for daemon.socket")
-    parser.add_argument("--timeout", type=float, default=30.0, help="seconds to wait for the answer")
+    parser.add_argument("--timeout", type=_seconds, default=30.0, help="seconds to wait for the answer")
+
+
+def _seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
+    if not 0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a positive number of seconds, got {text}")
+    return value
 
 
 def _socket(args: argparse.Namespace) -> Path:
+    """The socket to talk to; the config file is read only when one is given (it is slow to load)."""
+    if args.socket or not args.config:
+        from babi.paths import default_socket_path
+
+        return Path(args.socket) if args.socket else default_socket_path()
+    from babi.config import load_config, socket_path
+
     return socket_path(load_config(args.config), args.socket)
 
 
 def _run(args: argparse.Namespace) -> int:
+    import asyncio
+    import logging
+
+    from babi.config import load_config, socket_path
     from babi.daemon import Daemon
 
-    config = load_config(args.config)
+    overrides = {"transport": {"kind": "serial", "serial": {"port": args.port}}} if args.port else None
+    config = load_config(args.config, overrides=overrides)
     level = getattr(logging, config.daemon.log_level.upper())
     logging.getLogger().setLevel(min(level, logging.getLogger().level or level))
-    if args.port:
-        transport = dataclasses.replace(
-            config.transport, kind="serial", serial=dataclasses.replace(config.transport.serial, port=args.port)
-        )
-        config = dataclasses.replace(config, transport=transport)
     daemon = Daemon(config, socket=socket_path(config, args.socket), emulator_log=args.emulator_log)
     asyncio.run(daemon.run())
     return daemon.exit_code
 
 
-def _call(args: argparse.Namespace, payload: dict, *, check: bool = True) -> dict:
+def _call(args: argparse.Namespace, payload: dict[str, Any], *, check: bool = True) -> dict[str, Any]:
     """The daemon's reply; with `check`, an ``ok: false`` reply is an error (exit 1)."""
-    reply = asyncio.run(request(_socket(args), payload, timeout=args.timeout))
+    reply = request_sync(_socket(args), payload, timeout=args.timeout)
     if check and not reply.get("ok"):
         raise BabiError(str(reply.get("error")))
     return reply

@@ -16,13 +16,13 @@ import wave
 from pathlib import Path
 from typing import TextIO
 
+from babi.errors import BabiError
+from babi.intents import command_phrases
 from babi.voice.asr import AsrConfig, AsrMode
 from babi.voice.capture import AudioSource, MicrophoneSource, RawPcmSource, WavFileSource
-from babi.errors import BabiError
-from babi.voice.vad import VadConfig
-from babi.intents import command_phrases
 from babi.voice.frontend import Heard, VoiceFrontEnd
 from babi.voice.record import UtteranceHandler, UtteranceRecord, record_from
+from babi.voice.vad import VadConfig
 
 
 def standalone_handler(*, paced: bool) -> UtteranceHandler:

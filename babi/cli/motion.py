@@ -7,12 +7,13 @@ import asyncio
 import json
 import sys
 
+from babi.config import SerialConfig
 from babi.events import CodeSent
 from babi.motions import MotionLibrary
 from babi.protocol import MotorCode
 from babi.scheduler import MotionScheduler, Outcome, SchedulerConfig
 from babi.transport import Transport
-from babi.transport.serial import SerialConfig, SerialTransport
+from babi.transport.serial import SerialTransport
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -42,7 +43,7 @@ def _transport_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--port", help="serial port of the chip (or the emulator's pty); default: the in-process emulator"
     )
-    parser.add_argument("--baud", type=int, default=SerialConfig("").baudrate, help="baud rate (default 9600)")
+    parser.add_argument("--baud", type=int, default=SerialConfig().baudrate, help="baud rate (default 9600)")
 
 
 def _transport(args: argparse.Namespace) -> Transport:

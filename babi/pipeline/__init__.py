@@ -33,7 +33,7 @@ __all__ = [
     "MotionPlayer",
     "Replier",
     "Reply",
-    "SpeechStage",
     "Skill",
+    "SpeechStage",
     "Utterance",
 ]

@@ -111,7 +111,12 @@ class Replier:
         )
         self.bus.publish(
             ReplyReady(
-                t=reply.t_reply, text=text, intent=reply.intent, command=command, motion=reply.motion, emotion=reply.emotion
+                t=reply.t_reply,
+                text=text,
+                intent=reply.intent,
+                command=command,
+                motion=reply.motion,
+                emotion=reply.emotion,
             )
         )
         if not utterance.reply.done():

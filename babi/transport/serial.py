@@ -6,11 +6,11 @@ import asyncio
 import contextlib
 import logging
 import select
-from dataclasses import dataclass
 
 import serial
 import serial_asyncio
 
+from babi.config import SerialConfig
 from babi.errors import LinkLostError, TransportError
 from babi.protocol import MotorCode
 from babi.transport import LostCallback, ensure_code
@@ -20,17 +20,9 @@ log = logging.getLogger(__name__)
 HANGUP_POLL_S = 0.1
 
 
-@dataclass(frozen=True, slots=True)
-class SerialConfig:
-    port: str
-    baudrate: int = 9600
-    """The chip's UART runs 9600 8N1 (thesis 3.3); a pty ignores the rate."""
-    open_timeout_s: float = 5.0
-
-
 class SerialTransport:
     def __init__(self, config: SerialConfig | str) -> None:
-        self.config = SerialConfig(config) if isinstance(config, str) else config
+        self.config = SerialConfig(port=config) if isinstance(config, str) else config
         self._reader: asyncio.StreamReader | None = None
         self._writer: asyncio.StreamWriter | None = None
         self._watch: asyncio.Task[None] | None = None

@@ -22,11 +22,11 @@ import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from enum import Enum
 from pathlib import Path
 from types import TracebackType
 from typing import Any, Self
 
+from babi.config import AsrConfig, AsrMode
 from babi.errors import ConfigError, ModelError
 from babi.intents import normalize_text
 from babi.voice.capture.source import SAMPLE_RATE
@@ -35,61 +35,6 @@ from babi.voice.model import resolve_model_path
 log = logging.getLogger(__name__)
 
 UNK = "[unk]"
-
-
-class AsrMode(str, Enum):
-    GRAMMAR = "grammar"
-    FREE = "free"
-    BOTH = "both"
-
-
-@dataclass(frozen=True, slots=True)
-class AsrConfig:
-    model_path: Path | None = None
-    """None: ``$BABI_VOSK_MODEL``, then the installed model for `lang`."""
-    lang: str = "en"
-    mode: AsrMode = AsrMode.BOTH
-    sample_rate: int = SAMPLE_RATE
-    early_commit_ms: int = 30
-    """How long a partial that is exactly a command phrase must stay unchanged before it
-    is committed early (before the VAD's end-of-utterance silence); 0 turns early
-    commit off."""
-    early_commit_silence_ms: int = 120
-    """Silence the VAD must have heard after the speech before an early commit: what
-    lets the grammar partial settle (see docs/voice.md for the measurements)."""
-    renew_after_s: float = 0.5
-    """Replace each KaldiRecognizer with a fresh one, between utterances, once it has
-    decoded this much audio (what keeps RSS near the loaded figure; see docs/voice.md);
-    0 never (vosk then renews after about 10 minutes itself)."""
-    command_end_silence_ms: int = 200
-    """When the grammar partial is one command phrase with unknown words around it
-    ("[unk] come on"), which early commit refuses, end the utterance after this much
-    silence instead of the VAD's ``end_silence_ms``, and decide on the final results as
-    usual; 0 turns it off."""
-
-    def __post_init__(self) -> None:
-        try:
-            object.__setattr__(self, "mode", AsrMode(self.mode))
-        except ValueError:
-            raise ConfigError(f"voice.asr.mode must be grammar, free or both, got {self.mode!r}") from None
-        if self.sample_rate != SAMPLE_RATE:
-            raise ConfigError(
-                f"voice.asr.sample_rate must be {SAMPLE_RATE} (sources resample to it), got {self.sample_rate}"
-            )
-        if self.early_commit_ms < 0:
-            raise ConfigError(f"voice.asr.early_commit_ms must not be negative, got {self.early_commit_ms}")
-        if self.renew_after_s < 0:
-            raise ConfigError(f"voice.asr.renew_after_s must not be negative, got {self.renew_after_s}")
-        if self.command_end_silence_ms < 0:
-            raise ConfigError(
-                f"voice.asr.command_end_silence_ms must not be negative, got {self.command_end_silence_ms}"
-            )
-        if self.early_commit_silence_ms < 0:
-            raise ConfigError(
-                f"voice.asr.early_commit_silence_ms must not be negative, got {self.early_commit_silence_ms}"
-            )
-        if self.model_path is not None:
-            object.__setattr__(self, "model_path", Path(self.model_path).expanduser())
 
 
 @dataclass(frozen=True, slots=True)

@@ -12,32 +12,14 @@ gain), so one `AudioCleaner` serves one stream, frame after frame, in order.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
-from babi.errors import AudioError, ConfigError
+from babi.config import CleanupConfig
+from babi.errors import AudioError
 from babi.voice.capture.source import SAMPLE_RATE, SAMPLE_WIDTH, AudioFrame
 
 CHUNK_BYTES = SAMPLE_RATE // 100 * SAMPLE_WIDTH
 """What WebRTC processes at a time: 10 ms."""
-
-
-@dataclass(frozen=True, slots=True)
-class CleanupConfig:
-    noise_suppression: int = 4
-    """0 off, 1 (mild) .. 4 (strongest); 4 measured best at 10 dB SNR (docs/voice.md)."""
-    auto_gain_dbfs: int = 0
-    """0 off, else the level 1..31 dB below full scale the gain aims at."""
-
-    def __post_init__(self) -> None:
-        if self.noise_suppression not in range(5):
-            raise ConfigError(f"voice.noise_suppression must be 0..4, got {self.noise_suppression}")
-        if self.auto_gain_dbfs not in range(32):
-            raise ConfigError(f"voice.auto_gain_dbfs must be 0..31, got {self.auto_gain_dbfs}")
-
-    @property
-    def enabled(self) -> bool:
-        return bool(self.noise_suppression or self.auto_gain_dbfs)
 
 
 class AudioCleaner:

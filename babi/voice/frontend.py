@@ -31,7 +31,6 @@ from babi.voice.vad import End, EndReason, Segmenter, SpeechDetector, Start, Vad
 log = logging.getLogger(__name__)
 
 
-
 @dataclass(frozen=True, slots=True)
 class Heard:
     """One recognized utterance, as the intent stage gets it.

@@ -34,42 +34,10 @@ from dataclasses import dataclass
 from enum import Enum
 from typing import Generic, TypeVar
 
-from babi.errors import ConfigError
-from babi.voice.capture.source import SAMPLE_RATE, VALID_FRAME_MS, frame_bytes
+from babi.config import VadConfig
+from babi.voice.capture.source import SAMPLE_RATE, frame_bytes
 
 T = TypeVar("T")
-
-
-@dataclass(frozen=True, slots=True)
-class VadConfig:
-    aggressiveness: int = 3
-    """webrtcvad mode 0 (least) .. 3 (most aggressive at calling frames non-speech)."""
-    frame_ms: int = 30
-    speech_start_ms: int = 90
-    """Consecutive speech needed to open an utterance."""
-    pre_roll_ms: int = 300
-    """Audio kept from before the onset."""
-    end_silence_ms: int = 500
-    """Non-speech that ends an utterance."""
-    min_speech_ms: int = 150
-    """Utterances with less voiced audio are dropped."""
-    max_utterance_ms: int = 10_000
-    """An utterance is cut here, whatever follows."""
-
-    def __post_init__(self) -> None:
-        if self.aggressiveness not in (0, 1, 2, 3):
-            raise ConfigError(f"voice.vad.aggressiveness must be 0..3, got {self.aggressiveness}")
-        if self.frame_ms not in VALID_FRAME_MS:
-            raise ConfigError(f"voice.vad.frame_ms must be one of {VALID_FRAME_MS}, got {self.frame_ms}")
-        for name in ("speech_start_ms", "pre_roll_ms", "end_silence_ms", "min_speech_ms", "max_utterance_ms"):
-            if getattr(self, name) < 0:
-                raise ConfigError(f"voice.vad.{name} must not be negative, got {getattr(self, name)}")
-        if self.end_silence_ms < self.frame_ms:
-            raise ConfigError(
-                f"voice.vad.end_silence_ms ({self.end_silence_ms}) must be at least one frame ({self.frame_ms} ms)"
-            )
-        if self.max_utterance_ms <= self.speech_start_ms:
-            raise ConfigError("voice.vad.max_utterance_ms must be longer than vad.speech_start_ms")
 
 
 class EndReason(str, Enum):

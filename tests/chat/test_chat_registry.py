@@ -53,7 +53,7 @@ def test_register_twice_needs_replace(clean_registry):
     with pytest.raises(ConfigError, match="already registered"):
         register_backend("openai", lambda c, cl: Echo(""))
     register_backend("openai", lambda c, cl: Echo(""), replace=True)
-    assert isinstance(create_backend(ChatConfig(backend="openai", fallback=False)), Echo)
+    assert isinstance(create_backend(ChatConfig(backend="openai", base_url="http://127.0.0.1:9", fallback=False)), Echo)
 
 
 @pytest.mark.parametrize(
@@ -62,7 +62,7 @@ def test_register_twice_needs_replace(clean_registry):
         ('timeout_s = "slow"', "chat.timeout_s: must be a number"),
         ('fallback = "yes"', "chat.fallback: must be true or false"),
         ("history_turns = 2.5", "chat.history_turns: must be a whole number"),
-        ("retry_s = -1", "chat.retry_s must not be negative"),
+        ("retry_s = -1", "chat.retry_s: must be >= 0"),
         ("backend = 3", "chat.backend: must be a string"),
         ('backend = "ollama"\ntimout_s = 2', r"chat.timout_s: unknown key"),
     ],

@@ -127,5 +127,5 @@ async def test_null_player_and_factory():
     assert isinstance(create_player(AudioConfig(player="record")), RecordingPlayer)
     assert isinstance(create_player(), SubprocessPlayer)
     assert isinstance(create_player(AudioConfig(player="null")), NullPlayer)
-    with pytest.raises(ConfigError, match="audio.player 'boombox'"):
+    with pytest.raises(ConfigError, match="audio.player: must be one of .*got 'boombox'"):
         create_player(AudioConfig(player="boombox"))

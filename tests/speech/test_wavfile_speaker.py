@@ -83,13 +83,13 @@ async def test_missing_espeak_falls_back_to_text_only(tmp_path, caplog, events):
 def test_create_speaker_by_name(tmp_path):
     assert isinstance(create_speaker(SpeechConfig(engine="wavfile", wav_dir=str(tmp_path))), WavFileSpeaker)
     assert isinstance(create_speaker(SpeechConfig(engine="null")), NullSpeaker)
-    with pytest.raises(ConfigError, match="speech.engine 'festival'"):
+    with pytest.raises(ConfigError, match="speech.engine: must be one of .*got 'festival'"):
         create_speaker(SpeechConfig(engine="festival"))
     from babi.config import parse_config
 
     with pytest.raises(ConfigError, match="speech.rate_wpm: must be a whole number"):
         parse_config('[speech]\nrate_wpm = "fast"\n')
-    with pytest.raises(ConfigError, match="speech.rate_wpm must be > 0"):
+    with pytest.raises(ConfigError, match="speech.rate_wpm: must be > 0"):
         parse_config("[speech]\nrate_wpm = 0\n")
     with pytest.raises(ConfigError, match="speech.colour: unknown key"):
         parse_config('[speech]\ncolour = "blue"\n')

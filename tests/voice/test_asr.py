@@ -50,7 +50,9 @@ async def test_both_mode_keeps_chat_out_of_the_grammar(model_path: Path) -> None
         # The grammar alone forces chat onto commands; the free text wins.
         assert hyp.grammar_text is not None and "[unk]" in hyp.grammar_text
         assert hyp.mode is AsrMode.FREE and hyp.text == hyp.free_text
-        assert word_overlap("can I chat with you", hyp.text) >= 0.6 and not contains_command(hyp.text, command_phrases())
+        assert word_overlap("can I chat with you", hyp.text) >= 0.6 and not contains_command(
+            hyp.text, command_phrases()
+        )
 
 
 async def test_partials_stream_before_the_end(model_path: Path) -> None:
@@ -141,7 +143,7 @@ async def test_recognizers_are_kept_when_renewal_is_off(model_path: Path) -> Non
 
 
 def test_renewal_and_command_silence_settings_are_checked() -> None:
-    with pytest.raises(ConfigError, match="voice.asr.renew_after_s must not be negative"):
+    with pytest.raises(ConfigError, match="voice.asr.renew_after_s: must be >= 0"):
         AsrConfig(renew_after_s=-1)
-    with pytest.raises(ConfigError, match="voice.asr.command_end_silence_ms must not be negative"):
+    with pytest.raises(ConfigError, match="voice.asr.command_end_silence_ms: must be 0..10000"):
         AsrConfig(command_end_silence_ms=-5)

@@ -40,7 +40,9 @@ def test_noise_suppression_raises_the_snr_of_a_10_db_clip(level: int) -> None:
     noisy = clip("open the door", snr_db=10.0, seed=3)
     pcm = _whole_chunks(noisy.pcm)
     before = _snr_db(pcm, noisy.speech_start, noisy.speech_end)
-    after = _snr_db(AudioCleaner(CleanupConfig(level)).process(pcm), noisy.speech_start, noisy.speech_end)
+    after = _snr_db(
+        AudioCleaner(CleanupConfig(noise_suppression=level)).process(pcm), noisy.speech_start, noisy.speech_end
+    )
     assert 9 < before < 11
     # Measured: about +5 dB at level 1, +10 at 2, +18 at 4.
     assert after > before + 3 * level, (before, after)
@@ -51,7 +53,7 @@ def test_stronger_suppression_leaves_less_noise() -> None:
     noisy = clip("open", snr_db=10.0, seed=4)
     pcm = _whole_chunks(noisy.pcm)
     snrs = [
-        _snr_db(AudioCleaner(CleanupConfig(level)).process(pcm), noisy.speech_start, noisy.speech_end)
+        _snr_db(AudioCleaner(CleanupConfig(noise_suppression=level)).process(pcm), noisy.speech_start, noisy.speech_end)
         for level in (1, 2, 3, 4)
     ]
     assert snrs == sorted(snrs), snrs
@@ -84,9 +86,9 @@ def test_partial_chunks_are_refused() -> None:
 @pytest.mark.parametrize(
     "kwargs, message",
     [
-        ({"noise_suppression": 5}, "voice.noise_suppression must be 0..4"),
-        ({"noise_suppression": -1}, "voice.noise_suppression must be 0..4"),
-        ({"auto_gain_dbfs": 32}, "voice.auto_gain_dbfs must be 0..31"),
+        ({"noise_suppression": 5}, "voice.noise_suppression: must be 0..4"),
+        ({"noise_suppression": -1}, "voice.noise_suppression: must be 0..4"),
+        ({"auto_gain_dbfs": 32}, "voice.auto_gain_dbfs: must be 0..31"),
     ],
 )
 def test_out_of_range_settings_are_refused(kwargs: dict[str, int], message: str) -> None:
@@ -96,9 +98,9 @@ def test_out_of_range_settings_are_refused(kwargs: dict[str, int], message: str)
 
 def test_settings_come_from_the_voice_table_and_errors_name_the_line() -> None:
     voice = parse_config("[voice]\nnoise_suppression = 3\nauto_gain_dbfs = 0\n").voice
-    assert voice.cleanup == CleanupConfig(3, 0) and voice.cleanup.enabled
-    assert not CleanupConfig(0, 0).enabled
-    with pytest.raises(ConfigError, match=r"^babi\.toml:3: voice\.auto_gain_dbfs must be 0\.\.31"):
+    assert voice.cleanup == CleanupConfig(noise_suppression=3, auto_gain_dbfs=0) and voice.cleanup.enabled
+    assert not CleanupConfig(noise_suppression=0, auto_gain_dbfs=0).enabled
+    with pytest.raises(ConfigError, match=r"^babi\.toml:3: voice\.auto_gain_dbfs: must be 0\.\.31"):
         parse_config("[voice]\n\nauto_gain_dbfs = 40\n", source="babi.toml")
 
 

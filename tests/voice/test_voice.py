@@ -259,7 +259,7 @@ def test_voice_settings_from_a_config_table() -> None:
         ("[voice.vadd]", "voice.vadd: unknown key"),
         ("[voice.vad]\nend_silence = 3", "voice.vad.end_silence: unknown key"),
         ('[voice.vad]\nend_silence_ms = "x"', "voice.vad.end_silence_ms: must be a whole number"),
-        ("[voice.vad]\nframe_ms = 25", "voice.vad.frame_ms must be one of"),
+        ("[voice.vad]\nframe_ms = 25", "voice.vad.frame_ms: must be one of"),
         ('[voice.asr]\nmode = "loud"', "voice.asr.mode: must be one of"),
         ("[voice]\nasr = []", "voice.asr: must be a table"),
         ('[voice]\nstop_words = "stop"', "voice.stop_words: must be a list"),

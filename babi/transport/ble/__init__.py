@@ -1,42 +1,41 @@
 """BLE transport: motor codes over a serial-over-BLE characteristic (bleak).
 
-`config` holds the settings and UART-bridge presets, `errors` turns the Bluetooth stack's
-failures into fixes, `discovery` finds devices, and `transport` is the `Transport` itself.
+`config` holds the UART-bridge presets (the settings are `babi.config.BleConfig`),
+`errors` turns the Bluetooth stack's failures into fixes, `discovery` finds devices, and
+`transport` is the `Transport` itself. Names are imported lazily: reading a config that
+mentions BLE must not import bleak.
 """
 
-from babi.transport.ble.config import (
-    CONFIG_SECTION,
-    HM10_CHARACTERISTIC_UUID,
-    HM10_SERVICE_UUID,
-    MODULES,
-    NUS_RX_UUID,
-    NUS_SERVICE_UUID,
-    NUS_TX_UUID,
-    BleConfig,
-    BleModule,
-    ble_config,
-)
-from babi.transport.ble.errors import bluetooth_error
-from babi.transport.ble.discovery import ScannerFactory, ScanResult, find_device, scan
-from babi.transport.ble.transport import BleTransport, ClientFactory, NotificationCallback
+from __future__ import annotations
 
-__all__ = [
-    "CONFIG_SECTION",
-    "HM10_CHARACTERISTIC_UUID",
-    "HM10_SERVICE_UUID",
-    "MODULES",
-    "NUS_RX_UUID",
-    "NUS_SERVICE_UUID",
-    "NUS_TX_UUID",
-    "BleConfig",
-    "BleModule",
-    "BleTransport",
-    "ClientFactory",
-    "NotificationCallback",
-    "ScanResult",
-    "ScannerFactory",
-    "ble_config",
-    "bluetooth_error",
-    "find_device",
-    "scan",
-]
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "CONFIG_SECTION": "config",
+    "HM10_CHARACTERISTIC_UUID": "config",
+    "HM10_SERVICE_UUID": "config",
+    "MODULES": "config",
+    "NUS_RX_UUID": "config",
+    "NUS_SERVICE_UUID": "config",
+    "NUS_TX_UUID": "config",
+    "BleModule": "config",
+    "normalize_uuid": "config",
+    "bluetooth_error": "errors",
+    "ScannerFactory": "discovery",
+    "ScanResult": "discovery",
+    "find_device": "discovery",
+    "scan": "discovery",
+    "BleTransport": "transport",
+    "ClientFactory": "transport",
+    "NotificationCallback": "transport",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f"{__name__}.{module}"), name)

@@ -25,9 +25,11 @@ from bleak.exc import BleakError
 from babi.errors import LinkLostError, TransportError
 from babi.protocol import MotorCode
 from babi.transport import LostCallback, ensure_code
-from babi.transport.ble.config import CONFIG_SECTION, MODULES, BleConfig
-from babi.transport.ble.errors import bluetooth_error
+from babi.config import BleConfig
+from babi.errors import ConfigError
+from babi.transport.ble.config import CONFIG_SECTION, MODULES
 from babi.transport.ble.discovery import ScannerFactory, find_device
+from babi.transport.ble.errors import bluetooth_error
 
 log = logging.getLogger(__name__)
 
@@ -50,8 +52,6 @@ def _module_hint(client: BleakClient, config: BleConfig) -> str:
         if module.key != config.module and client.services.get_characteristic(module.write_characteristic):
             return f' This looks like a {module.description} module: set {CONFIG_SECTION}.module = "{module.key}".'
     return ""
-
-
 
 
 @dataclass(eq=False)
@@ -89,6 +89,14 @@ class BleTransport:
     """Bumped by `close`, so an `open` still connecting knows it was called off."""
     _open_lock: asyncio.Lock = field(default_factory=asyncio.Lock, init=False, repr=False)
     _write_lock: asyncio.Lock = field(default_factory=asyncio.Lock, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if not (self.config.address or self.config.name):
+            raise ConfigError(
+                f"{CONFIG_SECTION}: set 'address' (find it with `babi scan`) or 'name' "
+                f"(the advertised name, e.g. 'HMSoft')",
+                key=f"{CONFIG_SECTION}.address",
+            )
 
     @property
     def name(self) -> str:
@@ -155,7 +163,7 @@ class BleTransport:
         link.write_char = self._resolve(
             client, link, config.write_uuid, "characteristic", ("write", "write-without-response")
         )
-        if config.notify_characteristic is not None:
+        if config.notify_characteristic:
             notify_char = self._resolve(
                 client, link, config.notify_characteristic, "notify_characteristic", ("notify", "indicate")
             )

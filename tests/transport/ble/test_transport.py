@@ -29,15 +29,14 @@ from babi.events import ChipNotification, EventBus
 from babi.protocol import MotorCode
 from babi.transport import Transport
 from babi.transport.ble import discovery as ble_scan
+from babi.config import BleConfig, parse_config
 from babi.transport.ble import (
     HM10_CHARACTERISTIC_UUID,
     HM10_SERVICE_UUID,
     NUS_RX_UUID,
     NUS_SERVICE_UUID,
     NUS_TX_UUID,
-    BleConfig,
     BleTransport,
-    ble_config,
 )
 
 from .fake_bleak import FakePeripheral, FakeRadio, Write, nus_services
@@ -573,25 +572,22 @@ def test_config_normalizes_and_defaults():
     assert BleConfig(name="BaBi").write_uuid == HM10_CHARACTERISTIC_UUID
     assert BleConfig(name="BaBi", module="nus").write_uuid == NUS_RX_UUID
     assert BleConfig(name="BaBi").preset.service == HM10_SERVICE_UUID
-    assert ble_config({"address": ROBOT, "module": "nus", "write_with_response": True}) == BleConfig(
-        address=ROBOT, module="nus", write_with_response=True
-    )
+    assert BleConfig(address=ROBOT, module="nus", write_with_response=True).write_uuid == NUS_RX_UUID
 
 
 @pytest.mark.parametrize(
     ("values", "pattern"),
     [
-        ({}, r"transport\.ble: set 'address' .*babi scan.* or 'name'"),
-        ({"address": "C8:FD:19:4A:0B"}, r"transport\.ble\.address = 'C8:FD:19:4A:0B' is not a Bluetooth address"),
-        ({"name": "BaBi", "module": "hc05"}, r"transport\.ble\.module = 'hc05' is unknown \(use one of: hm10, nus\)"),
+        ({"address": "C8:FD:19:4A:0B"}, r"transport\.ble\.address: 'C8:FD:19:4A:0B' is not a Bluetooth address"),
+        ({"name": "BaBi", "module": "hc05"}, r"transport\.ble\.module: 'hc05' is unknown \(use one of: hm10, nus\)"),
         (
             {"name": "BaBi", "characteristic": "ffz1"},
-            r"transport\.ble\.characteristic = 'ffz1' is not a Bluetooth UUID",
+            r"transport\.ble\.characteristic: 'ffz1' is not a Bluetooth UUID",
         ),
-        ({"name": "BaBi", "notify_characteristic": ""}, r"transport\.ble\.notify_characteristic = '' is not"),
-        ({"name": "BaBi", "scan_timeout_s": 0}, r"transport\.ble\.scan_timeout_s = 0 must be a positive"),
-        ({"name": "BaBi", "connect_timeout_s": "20"}, r"transport\.ble\.connect_timeout_s = '20' must be"),
-        ({"name": "BaBi", "write_with_response": "yes"}, r"write_with_response = 'yes' must be true or false"),
+        ({"name": "BaBi", "notify_characteristic": " "}, r"transport\.ble\.notify_characteristic: ' ' is not"),
+        ({"name": "BaBi", "scan_timeout_s": 0}, r"transport\.ble\.scan_timeout_s: must be > 0"),
+        ({"name": "BaBi", "connect_timeout_s": "20"}, r"transport\.ble\.connect_timeout_s: must be a number"),
+        ({"name": "BaBi", "write_with_response": "yes"}, r"write_with_response: must be true or false"),
     ],
 )
 def test_bad_config_names_the_key(values, pattern):
@@ -599,43 +595,37 @@ def test_bad_config_names_the_key(values, pattern):
         BleConfig(**values)
 
 
-def test_ble_config_from_the_loaders_section():
-    from babi.config import BleSection
+def test_ble_needs_an_address_or_a_name():
+    # kind = "ble" with neither address nor name says what to set, at load and in the transport.
+    with pytest.raises(
+        ConfigError,
+        match=r"x.toml:1: transport\.ble\.address: set transport\.ble\.address .*babi scan.* or transport\.ble\.name",
+    ):
+        parse_config('[transport]\nkind = "ble"\n', source="x.toml")
+    with pytest.raises(ConfigError, match=r"transport\.ble: set 'address' .*babi scan.* or 'name'"):
+        BleTransport(BleConfig())
 
-    with pytest.raises(ConfigError, match="set 'address'"):
-        ble_config(BleSection())  # kind = "ble" with neither address nor name says what to set
-    config = ble_config(BleSection(name="BaBi"))
-    assert (config.address, config.name, config.characteristic, config.notify_characteristic) == (
-        None,
-        "BaBi",
-        None,
-        None,
-    )
+
+def test_ble_config_from_the_loaders_section():
+    config = parse_config('[transport]\nkind = "ble"\n[transport.ble]\nname = "BaBi"\n').transport.ble
+    assert (config.address, config.name, config.characteristic, config.notify_characteristic) == ("", "BaBi", "", "")
     assert config.write_uuid == HM10_CHARACTERISTIC_UUID
-    config = ble_config(
-        BleSection(
-            address=ROBOT,
-            module="nus",
-            notify_characteristic="6E400003-B5A3-F393-E0A9-E50E24DCCA9E",
-            connect_timeout_s=3.0,
-        )
-    )
+    config = parse_config(
+        '[transport.ble]\naddress = "%s"\nmodule = "nus"\n'
+        'notify_characteristic = "6E400003-B5A3-F393-E0A9-E50E24DCCA9E"\nconnect_timeout_s = 3.0\n' % ROBOT
+    ).transport.ble
     assert (config.address, config.write_uuid, config.notify_characteristic, config.connect_timeout_s) == (
         ROBOT,
         NUS_RX_UUID,
         NUS_TX_UUID,
         3.0,
     )
-    assert ble_config({"address": ROBOT, "adapter": "", "write_timeout_s": 0.5}) == BleConfig(
-        address=ROBOT, write_timeout_s=0.5
-    )
-    with pytest.raises(ConfigError, match=r"transport\.ble\.address = 'nope'"):
-        ble_config({"address": "nope"})
+    assert BleConfig(address=ROBOT, adapter="", write_timeout_s=0.5) == BleConfig(address=ROBOT, write_timeout_s=0.5)
+    with pytest.raises(ConfigError, match=r"x.toml:2: transport\.ble\.address: 'nope'"):
+        parse_config('[transport.ble]\naddress = "nope"\n', source="x.toml")
 
 
 def test_unknown_config_key_is_refused():
-    from babi.config import parse_config
-
     with pytest.raises(ConfigError, match=r"transport.ble.adress: unknown key \(known keys here: adapter, address"):
         parse_config(f'[transport.ble]\nadress = "{ROBOT}"\n')
 
