@@ -301,6 +301,8 @@ class ChatConfig(Section):
             raise RuleError(
                 "base_url", f'is empty but chat.backend is "{self.backend}" (e.g. "http://127.0.0.1:11434")'
             )
+        if self.backend in ("openai", "ollama") and not self.model:
+            raise RuleError("model", f'is empty but chat.backend is "{self.backend}" (e.g. "llama3.2:1b")')
         return self
 
 

@@ -252,14 +252,15 @@ class Daemon:
         kind = config.transport.kind
         factory = self.plugins.registry.transports.get(kind)
         if factory is not None:
-            return factory(config)
+            made: Transport = factory(config)
+            return made
         if kind == "serial":
             from babi.transport.serial import SerialTransport
 
             return SerialTransport(config.transport.serial)
         if kind == "ble":
             from babi.events import ChipNotification
-            from babi.transport.ble import BleTransport
+            from babi.transport.ble.transport import BleTransport
 
             ble = BleTransport(config.transport.ble)
             ble.set_notification_callback(

@@ -16,6 +16,7 @@ import stat
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import httpx
 
@@ -51,9 +52,8 @@ def _user_groups() -> set[str]:
 async def check_model(config: Config) -> Finding:
     from babi.voice.model import resolve_model_path
 
-    asr = config.voice.get("asr", {}) if isinstance(config.voice.get("asr", {}), dict) else {}
     try:
-        path = resolve_model_path(asr.get("model_path") or None, config.daemon.language)
+        path = resolve_model_path(config.voice.asr.model_path, config.voice.asr.lang)
     except BabiError as exc:
         return Finding("vosk model", False, str(exc).split(";")[0], str(exc).split("; ", 1)[-1], optional=True)
     return Finding("vosk model", True, f"{path}")
@@ -165,9 +165,10 @@ async def check_transport(config: Config, port: str | None = None) -> Finding:
         from babi.transport.ble import bluetooth_error
 
         ble = config.transport.ble
+        scanner_args: dict[str, Any] = dict(ble.bluez_args())
         try:
             async with asyncio.timeout(10):
-                scanner = BleakScanner(**ble.bluez_args())
+                scanner = BleakScanner(**scanner_args)
                 await scanner.start()
                 await scanner.stop()
         except Exception as exc:
@@ -175,7 +176,7 @@ async def check_transport(config: Config, port: str | None = None) -> Finding:
             message = str(error)
             return Finding("body", False, message.split("; ", 1)[0], message.split("; ", 1)[-1])
         return Finding("body", True, f"Bluetooth works; the body is {ble.target} (run `babi scan` to see it)")
-    return Finding("body", True, f"transport.kind = {kind!r} comes from a plugin; not checked here", optional=True)
+    raise AssertionError(f"unknown transport.kind {kind!r}")  # the config allows only the kinds above
 
 
 async def check_chat(config: Config) -> Finding:

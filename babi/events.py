@@ -151,11 +151,16 @@ class EventBus:
                     sub.dropped += 1
                 sub.queue.put_nowait(event)
 
-    def add_listener(self, callback: Callable[[Event], Any], *types: type[Event]) -> Callable[[], None]:
+    def add_listener(self, callback: Callable[[E], Any], *types: type[E]) -> Callable[[], None]:
         """Call `callback(event)` for each event of `types` (all if none); returns an unsubscribe."""
-        sub = _Subscription(types=types or (Event,), callback=callback)
+        sub = _Subscription(types=types or (Event,), callback=callback)  # type: ignore[arg-type]
         self._subs.append(sub)
-        return lambda: self._subs.remove(sub) if sub in self._subs else None
+
+        def unsubscribe() -> None:
+            if sub in self._subs:
+                self._subs.remove(sub)
+
+        return unsubscribe
 
     async def subscribe(self, *types: type[E], maxsize: int = 1000) -> AsyncIterator[E]:
         """Iterate over events of `types` as they come; the subscription ends with the loop."""

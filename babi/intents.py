@@ -234,10 +234,7 @@ def commands_from_config(
     for name, entry in table.items():
         key = f"commands.{name}"
         where = locate(key) if locate is not None else source
-        if isinstance(entry, CommandConfig):
-            spec = entry
-        else:
-            spec = bind_section(CommandConfig, entry, key=key, source=source)
+        spec = entry if isinstance(entry, CommandConfig) else bind_section(CommandConfig, entry, key=key, source=source)
         try:
             commands.append(
                 Command(str(name), dict(spec.phrases), dict(spec.reply), spec.motion, spec.preempt, spec.stop)

@@ -39,7 +39,7 @@ class Backoff:
 
     def delay(self, attempt: int, rng: random.Random) -> float:
         """Wait before retry `attempt` (0-based): initial * 2^attempt, capped, jittered."""
-        base = min(self.initial_s * (2 ** min(attempt, 30)), self.max_s)
+        base = min(self.initial_s * float(2 ** min(attempt, 30)), self.max_s)
         return base * rng.uniform(1 - self.jitter, 1 + self.jitter)
 
 

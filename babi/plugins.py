@@ -8,6 +8,7 @@ it is reported with its name and the daemon runs without it.
 
 from __future__ import annotations
 
+import functools
 import importlib
 import importlib.metadata
 import importlib.util
@@ -17,7 +18,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
-from typing import Any
+from typing import Any, cast
 
 from babi.chat.registry import BACKENDS, BackendFactory, register_backend
 from babi.intents import Command
@@ -140,9 +141,9 @@ class PluginManager:
                 if path.name.startswith(("_", ".")):
                     continue
                 if path.suffix == ".py":
-                    yield path.stem, str(path), lambda p=path: _import_file(p.stem, p)
+                    yield path.stem, str(path), functools.partial(_import_file, path.stem, path)
                 elif (path / "__init__.py").is_file():
-                    yield path.name, str(path), lambda p=path: _import_file(p.name, p / "__init__.py")
+                    yield path.name, str(path), functools.partial(_import_file, path.name, path / "__init__.py")
         if entry_points:
             for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
                 yield ep.name, f"entry point {ep.value}", ep.load
@@ -153,9 +154,9 @@ def _setup_of(obj: Any) -> Callable[[PluginContext], Any]:
         setup = getattr(obj, "setup", None)
         if not callable(setup):
             raise TypeError(f"module {obj.__name__} has no setup(ctx) function")
-        return setup
+        return cast(Callable[[PluginContext], Any], setup)
     if callable(obj):
-        return obj
+        return cast(Callable[[PluginContext], Any], obj)
     raise TypeError(f"{obj!r} is neither a module with setup(ctx) nor a callable")
 
 

@@ -136,8 +136,8 @@ def _line(
     out = np.zeros(total)
     start = 0.0
     for midi, beats in notes:
-        i0 = int(round(start * RATE))
-        n = min(int(round(beats * beat_s * RATE)), total - i0)
+        i0 = round(start * RATE)
+        n = min(round(beats * beat_s * RATE), total - i0)
         if midi is not None and n > 0:
             out[i0 : i0 + n] += _voice(midi, n, harmonics, vibrato, attack, release)
         start += beats * beat_s
@@ -154,9 +154,9 @@ def _drums(beats: int, beat_s: float, total: int) -> np.ndarray:
     # A metallic tick from inharmonic partials: a hi-hat without noise, hence deterministic.
     tick = sum(np.sin(2 * np.pi * f * tt) for f in (5120.0, 6830.0, 8190.0)) * np.exp(-tt / 0.008) / 3
     for b in range(beats):
-        i = int(round(b * beat_s * RATE))
+        i = round(b * beat_s * RATE)
         out[i : i + kick_n] += kick[: total - i]
-        j = int(round((b + 0.5) * beat_s * RATE))
+        j = round((b + 0.5) * beat_s * RATE)
         if j < total:
             out[j : j + tick_n] += 0.5 * tick[: total - j]
     return out
@@ -164,7 +164,7 @@ def _drums(beats: int, beat_s: float, total: int) -> np.ndarray:
 
 def render(tune: Tune) -> np.ndarray:
     """The tune as int16 samples at `RATE`."""
-    total = int(round(tune.seconds * RATE))
+    total = round(tune.seconds * RATE)
     beat_s = 60.0 / tune.bpm
     lead = _line(tune.melody, beat_s, total, (1.0, 0.45, 0.25, 0.12), tune.vibrato, 0.015, 0.06)
     bass = _line(tune.bass, beat_s, total, (1.0, 0.3), 0.0, 0.02, 0.1)

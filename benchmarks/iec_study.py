@@ -370,7 +370,7 @@ def draw_designs(runs: list[Run], user: SimUser, path: Path, *, show: Callable[[
         for row, emotion in enumerate(EMOTIONS):
             for col, (title, method) in enumerate(columns):
                 if method is None:
-                    genes = tuple(int(round(v)) for v in user.targets[emotion])
+                    genes = tuple(round(v) for v in user.targets[emotion])
                     label = f"{emotion}: {title}"
                 else:
                     run = next(r for r in runs if r.user == user.user and r.emotion == emotion and r.method == method)

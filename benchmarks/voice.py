@@ -34,14 +34,14 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from babi.intents import command_phrases
 from babi.voice.asr import AsrConfig, Recognizer
 from babi.voice.capture import PcmBufferSource
-from babi.voice.cleanup import CleanupConfig
 from babi.voice.capture.source import AudioFrame, float_to_pcm16
-from tests.support.clips import Clip, make_clip, silence
-from babi.voice.vad import VadConfig
-from babi.intents import command_phrases
+from babi.voice.cleanup import CleanupConfig
 from babi.voice.frontend import Heard, VoiceFrontEnd
+from babi.voice.vad import VadConfig
+from tests.support.clips import Clip, make_clip, silence
 
 COMMANDS = ["open", "close", "come on", "dance", "sing"]
 CHAT = [

@@ -215,7 +215,7 @@ class Body:
             (-p.caster_offset_mm, 0.0),
         )
         self._controls: list[pymunk.Body] = []
-        for anchor, grip in zip(self._anchors, (wheel_grip, wheel_grip, caster_drag)):
+        for anchor, grip in zip(self._anchors, (wheel_grip, wheel_grip, caster_drag), strict=False):
             control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
             control.position = self.chassis.local_to_world(anchor)
             joint = pymunk.PivotJoint(control, self.chassis, (0, 0), anchor)
@@ -243,7 +243,7 @@ class Body:
             speed * _SIGN[code[Motor.LEFT_WHEEL]],
             speed * _SIGN[code[Motor.RIGHT_WHEEL]],
         )
-        for control, wheel_speed in zip(self._controls, self._wheel_speeds):
+        for control, wheel_speed in zip(self._controls, self._wheel_speeds, strict=False):
             if wheel_speed == 0.0:
                 control.velocity = (0, 0)
         self._joints_moving = any(

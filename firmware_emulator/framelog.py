@@ -20,7 +20,7 @@ class FrameLog:
     def __init__(self, path: str | os.PathLike[str]) -> None:
         self.path = Path(path)
         try:
-            self._file: IO[str] | None = open(self.path, "w", encoding="utf-8", buffering=1)
+            self._file: IO[str] | None = open(self.path, "w", encoding="utf-8", buffering=1)  # noqa: SIM115 - open for the log's lifetime, closed by close()
         except OSError as exc:
             raise ConfigError(f"cannot open frame log {str(self.path)!r}: {exc.strerror}") from None
 

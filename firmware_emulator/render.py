@@ -36,7 +36,12 @@ def render(emulator: Emulator, path: str | os.PathLike[str]) -> Path:
     if path.suffix.lower() not in RENDER_SUFFIXES:
         raise ConfigError(f"cannot render to {str(path)!r}: use a .png or .svg file name")
 
-    import matplotlib
+    try:
+        import matplotlib
+    except ImportError:
+        raise ConfigError(
+            f"cannot render to {str(path)!r}: drawing needs matplotlib, an optional part: pip install 'babi[plot]'"
+        ) from None
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -47,7 +52,7 @@ def render(emulator: Emulator, path: str | os.PathLike[str]) -> Path:
     body = emulator.body
     params = body.params
     state = emulator.state()
-    trail = np.array(emulator.trajectory + [(state["t"], state["x_m"], state["y_m"], state["heading_deg"])])
+    trail = np.array([*emulator.trajectory, (state["t"], state["x_m"], state["y_m"], state["heading_deg"])])
 
     fig = plt.figure(figsize=(11, 6.2), constrained_layout=True)
     grid = fig.add_gridspec(2, 2, width_ratios=(2.1, 1), height_ratios=(1.3, 1))
@@ -59,11 +64,11 @@ def render(emulator: Emulator, path: str | os.PathLike[str]) -> Path:
     points = trail[:, 1:3]
     if len(points) > 1:
         segments = np.stack([points[:-1], points[1:]], axis=1)
-        line = LineCollection(segments, cmap="viridis", linewidths=2.2)
+        line = LineCollection(list(segments), cmap="viridis", linewidths=2.2)
         line.set_array(trail[1:, 0])
         top.add_collection(line)
         fig.colorbar(line, ax=top, label="time [s]", shrink=0.6, pad=0.01)
-    t0, x0, y0, h0 = trail[0]
+    _t0, x0, y0, h0 = trail[0]
     top.add_patch(Polygon(_outline(params, x0, y0, h0), closed=True, fill=False, ls="--", ec="0.6", label="start"))
     top.add_patch(Polygon(body.outline_m(), closed=True, fc="#f4b183", ec="#9c4f1a", alpha=0.85, label="final pose"))
     wheel_len, wheel_w = 0.030, 0.010

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import time
 from pathlib import Path
 
@@ -19,7 +20,7 @@ def test_motion_open_code_by_code_and_gap_by_gap(emulator) -> None:
     time.sleep(0.2)
     frames = emulator.frames()
     assert [f["code"] for f in frames] == OPEN
-    gaps = [b["t"] - a["t"] for a, b in zip(frames, frames[1:])]
+    gaps = [b["t"] - a["t"] for a, b in itertools.pairwise(frames)]
     assert gaps == pytest.approx(OPEN_GAPS_S, abs=0.01)
     assert frames[-1]["state"]["motors"] == dict.fromkeys(frames[-1]["state"]["motors"], "stop")
     assert frames[-1]["state"]["height_mm"] == pytest.approx(170, abs=3)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import socket as socketlib
 import stat
@@ -28,7 +29,7 @@ def test_say_open_answers_and_the_emulator_log_holds_the_open_sequence(emulator,
     assert codes[0] == "00000+"
     assert codes[1:9] == OPEN, codes
     frames = emulator.frames()[1:9]
-    gaps = [round(b["t"] - a["t"], 2) for a, b in zip(frames, frames[1:])]
+    gaps = [round(b["t"] - a["t"], 2) for a, b in itertools.pairwise(frames)]
     assert gaps == pytest.approx([0.3, 1.0, 0.3, 1.0, 0.3, 1.0, 1.0], abs=0.03)
     assert frames[-1]["state"]["height_mm"] == pytest.approx(170, abs=3)
 

@@ -10,8 +10,7 @@ import pytest
 from babi.client import request
 from babi.config import parse_config
 from babi.daemon import Daemon
-from babi.events import CodeSent, MotionAborted, MotionStarted
-from babi.events import SpeakingFinished, SpeakingStarted
+from babi.events import CodeSent, MotionAborted, MotionStarted, SpeakingFinished, SpeakingStarted
 from babi.speech.player import RecordingPlayer
 from babi.transport.emulator import EmulatorTransport
 from firmware_emulator.emulator import Emulator
@@ -58,5 +57,29 @@ async def test_close_mid_motion_stops_the_motors_and_removes_the_socket(tmp_path
     await asyncio.sleep(0.3)
     assert str(transport.emulator.frames[-1][1]) == "01200+"
     await daemon.close()
+    assert str(transport.emulator.frames[-1][1]) == "00000+"
+    assert not (tmp_path / "babi.sock").exists()
+
+
+async def test_a_long_lived_task_that_dies_ends_the_daemon_with_exit_code_1(tmp_path: Path) -> None:
+    """Every long-lived task is watched the same way: one that dies shuts the daemon down in
+    order (motors stopped, socket removed) and `babi run` exits 1, so systemd restarts it."""
+    config = parse_config('[speech]\nengine = "null"\n', base_dir=tmp_path)
+    transport = EmulatorTransport(Emulator())
+    daemon = Daemon(config, socket=tmp_path / "babi.sock", transport=transport, player=RecordingPlayer())
+    runner = asyncio.create_task(daemon.run())
+    async with asyncio.timeout(10):
+        while daemon.control is None or not (tmp_path / "babi.sock").exists():
+            await asyncio.sleep(0.01)
+    await request(daemon.socket_path, {"type": "say", "text": "turn around"})
+    await asyncio.sleep(0.3)
+
+    async def broken_stage() -> None:
+        raise RuntimeError("a stage's bug")
+
+    daemon.tasks.spawn(broken_stage(), "broken")
+    async with asyncio.timeout(10):
+        await runner
+    assert daemon.exit_code == 1
     assert str(transport.emulator.frames[-1][1]) == "00000+"
     assert not (tmp_path / "babi.sock").exists()

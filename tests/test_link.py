@@ -183,3 +183,29 @@ async def test_ble_link_dropped_mid_dance_refuses_then_reconnects_with_stop_firs
         assert [w.data for w in robot.writes[-3:]] == [b"00020+", b"00001+", b"00000+"]
     finally:
         await body.close()
+
+
+@pytest.mark.looptime
+async def test_a_transport_that_fails_with_a_foreign_error_is_retried_not_abandoned() -> None:
+    """A plugin transport's open() raising something other than TransportError (a bug, or a
+    library's own error) used to end the link task silently: now it is logged and retried."""
+
+    class Flaky(EmulatorTransport):
+        failures = 3
+
+        async def open(self) -> None:
+            if Flaky.failures:
+                Flaky.failures -= 1
+                raise KeyError("plugin bug")
+            await super().open()
+
+    transport = Flaky(Emulator(watchdog_s=2.0))
+    body = Body(transport, LIB, EventBus(), scheduler_config=SchedulerConfig(spin_s=0), backoff=Backoff(0.1, 0.5, 0))
+    await body.start()
+    try:
+        assert await body.link.wait_connected(10)
+        assert Flaky.failures == 0 and body.body_connected
+        run = await body.play_motion("close")
+        assert (await run.wait()).outcome is Outcome.FINISHED
+    finally:
+        await body.close()

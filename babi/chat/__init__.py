@@ -5,13 +5,13 @@ in `FallbackChat` so the offline `BuiltinResponder` answers whenever the server 
 """
 
 from babi.chat.backend import ChatBackend, ChatHistory, Turn, chat_messages
-from babi.config import PERSONA, ChatConfig
 from babi.chat.builtin import BuiltinResponder, Rule, default_rules
 from babi.chat.fallback import FallbackChat
 from babi.chat.http import HttpChat, make_http_client
 from babi.chat.ollama import OllamaChat
 from babi.chat.openai import OpenAIChat
 from babi.chat.registry import BACKENDS, BackendFactory, create_backend, register_backend
+from babi.config import PERSONA, ChatConfig
 
 __all__ = [
     "BACKENDS",

@@ -7,11 +7,11 @@ from collections.abc import Callable
 import httpx
 
 from babi.chat.backend import ChatBackend
-from babi.config import ChatConfig
 from babi.chat.builtin import BuiltinResponder
 from babi.chat.fallback import FallbackChat
 from babi.chat.ollama import OllamaChat
 from babi.chat.openai import OpenAIChat
+from babi.config import ChatConfig
 from babi.errors import ConfigError
 
 BackendFactory = Callable[[ChatConfig, "httpx.AsyncClient | None"], ChatBackend]
@@ -31,7 +31,7 @@ def _http_kwargs(config: ChatConfig, client: httpx.AsyncClient | None) -> dict[s
 
 
 def _openai(config: ChatConfig, client: httpx.AsyncClient | None) -> ChatBackend:
-    return OpenAIChat(config.base_url, config.model, api_key_env=config.api_key_env, **_http_kwargs(config, client))  # type: ignore[arg-type]
+    return OpenAIChat(config.base_url, config.model, api_key_env=config.api_key_env, **_http_kwargs(config, client))
 
 
 def _ollama(config: ChatConfig, client: httpx.AsyncClient | None) -> ChatBackend:

@@ -16,7 +16,7 @@ from babi.errors import DesignError
 from babi.motions import Motion
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("design", help="named face and motion designs (emotions)")
     parser.add_argument(
         "--store", metavar="DIR", help="design store directory (default: $BABI_DESIGN_DIR or the user data dir)"

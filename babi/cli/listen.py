@@ -16,13 +16,12 @@ import wave
 from pathlib import Path
 from typing import TextIO
 
+from babi.config import AsrConfig, AsrMode, VadConfig
 from babi.errors import BabiError
 from babi.intents import command_phrases
-from babi.voice.asr import AsrConfig, AsrMode
 from babi.voice.capture import AudioSource, MicrophoneSource, RawPcmSource, WavFileSource
 from babi.voice.frontend import Heard, VoiceFrontEnd
 from babi.voice.record import UtteranceHandler, UtteranceRecord, record_from
-from babi.voice.vad import VadConfig
 
 
 def standalone_handler(*, paced: bool) -> UtteranceHandler:

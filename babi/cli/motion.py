@@ -84,9 +84,11 @@ def _motion(args: argparse.Namespace) -> int:
         transport = _transport(args)
         await transport.open()
         scheduler = MotionScheduler(transport, config=SchedulerConfig(keepalive_s=args.keepalive))
-        scheduler.bus.add_listener(
-            lambda e: print(f"{e.code}{'  (keepalive)' if e.keepalive else ''}", flush=True), CodeSent
-        )
+
+        def show(event: CodeSent) -> None:
+            print(f"{event.code}{'  (keepalive)' if event.keepalive else ''}", flush=True)
+
+        scheduler.bus.add_listener(show, CodeSent)
         try:
             async with scheduler:
                 run = await scheduler.play(motion)

@@ -44,9 +44,9 @@ SCORE_MIN = 0.0
 SCORE_MAX = 10.0
 
 
-def check_score(value: float, *, what: str = "score") -> float:
+def check_score(value: object, *, what: str = "score") -> float:
     try:
-        score = float(value)
+        score = float(value)  # type: ignore[arg-type]  # anything float() takes; the rest is refused below
     except (TypeError, ValueError):
         raise DesignError(f"{what} must be a number from {SCORE_MIN:g} to {SCORE_MAX:g}, got {value!r}") from None
     if not math.isfinite(score) or not SCORE_MIN <= score <= SCORE_MAX:

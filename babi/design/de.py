@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, cast
 
 import numpy as np
 
@@ -106,7 +106,8 @@ def initial_population(
     """
     lo, hi = bounds.lo, bounds.hi
     if around is None:
-        return lo + rng.random((size, bounds.dimensions)) * (hi - lo)
+        drawn: np.ndarray = lo + rng.random((size, bounds.dimensions)) * (hi - lo)
+        return drawn
     mean = bounds.check(around, what="initial design")
     spread = (hi - lo) / 10.0 if sigma is None else np.broadcast_to(np.asarray(sigma, dtype=float), mean.shape)
     if np.any(np.asarray(spread) <= 0):
@@ -148,7 +149,8 @@ def make_children(
 def _into_bounds(rng: np.random.Generator, x: np.ndarray, bounds: Bounds, boundary: Boundary) -> np.ndarray:
     lo, hi = np.broadcast_to(bounds.lo, x.shape), np.broadcast_to(bounds.hi, x.shape)
     if boundary == "clip":
-        return np.clip(x, lo, hi)
+        clipped: np.ndarray = np.clip(x, lo, hi)
+        return clipped
     out = (x < lo) | (x > hi)
     if out.any():
         x = x.copy()
@@ -248,7 +250,7 @@ def minimize(
         generations += 1
         if progress is not None:
             progress(evaluations, best)
-        if reached is not None:
+        if cast("int | None", reached) is not None:  # set by evaluate(), which mypy cannot see
             stop = "target"
             break
         if np.std(scores) <= atol + tol * abs(np.mean(scores)):

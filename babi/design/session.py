@@ -57,7 +57,7 @@ class Slot:
             raise DesignError(f"candidate side must be 'parent' or 'child', got {side!r}")
         if isinstance(pair, bool) or not isinstance(pair, int):
             raise DesignError(f"pair index must be a whole number, got {pair!r}")
-        return cls(pair, side)  # type: ignore[arg-type]
+        return cls(pair, side)
 
     def __str__(self) -> str:
         return f"{self.side} {self.pair}"
@@ -316,11 +316,11 @@ class DesignSession:
                 session.select({int(k): v for k, v in rec["picks"].items()})
                 _same(p, number, "parents", session.parents, rec["parents"])
             elif action == "score":
-                session.score(tuple(rec["slot"]), rec["value"])  # type: ignore[arg-type]
+                session.score(tuple(rec["slot"]), rec["value"])
             elif action == "add_case":
-                session.add_case(tuple(rec["slot"]), rec["score"])  # type: ignore[arg-type]
+                session.add_case(tuple(rec["slot"]), rec["score"])
             elif action == "edit":
-                session.edit(tuple(rec["slot"]), rec["genes"], rec["score"])  # type: ignore[arg-type]
+                session.edit(tuple(rec["slot"]), rec["genes"], rec["score"])
             elif action == "rescore_case":
                 session.rescore_case(rec["index"], rec["score"])
             elif action == "remove_case":
@@ -344,11 +344,11 @@ class DesignSession:
         return s
 
     def _vector(self, s: Slot) -> np.ndarray:
-        if s.side == "parent":
-            return self.parents[s.pair]
-        if self.children is None:
+        rows = self.parents if s.side == "parent" else self.children
+        if rows is None:
             raise DesignError(f"there is no {s}: evolve first")
-        return self.children[s.pair]
+        row: np.ndarray = rows[s.pair]
+        return row
 
     def _genes(self, x: np.ndarray) -> Genes:
         return Genes(round_genes(x, self.bounds))
@@ -360,7 +360,7 @@ class DesignSession:
                 raise DesignError(f"pick for pair {pair!r}: pairs are 0..{self.size - 1}")
             if side not in SIDES:
                 raise DesignError(f"pick for pair {pair}: must be 'parent' or 'child', got {side!r}")
-            out[pair] = side  # type: ignore[assignment]
+            out[pair] = side
         return out
 
     def _log(self, action: str, **fields: Any) -> None:

@@ -5,7 +5,8 @@
 `NullSpeaker` with a WARNING ("speech off, text only") so the robot keeps working.
 """
 
-from babi.speech.engines import AudioConfig, SpeechConfig, create_player, create_speaker, start_speaker
+from babi.config import AudioConfig, SpeechConfig
+from babi.speech.engines import create_player, create_speaker, start_speaker
 from babi.speech.espeak import Utterance, WavFileSpeaker, espeak_wav
 from babi.speech.player import AudioPlayer, NullPlayer, PlayRecord, RecordingPlayer, SubprocessPlayer, wav_duration
 from babi.speech.pyttsx3_speaker import Pyttsx3Speaker

@@ -112,8 +112,9 @@ class SerialTransport:
         transport = self._writer.transport if self._writer is not None else None
         device = getattr(transport, "serial", None)
         fd = getattr(device, "fd", None)
-        if fd is None:
+        if not isinstance(fd, int):
             await asyncio.Event().wait()
+            return
         poller = select.poll()
         poller.register(fd, select.POLLHUP | select.POLLERR | select.POLLNVAL)
         while True:

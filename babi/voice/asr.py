@@ -228,7 +228,13 @@ class Recognizer:
 
     def _accept_lead(self, pcm: bytes) -> str:
         lead = self._lead
-        return self._timed(lambda: (lead.accept(pcm), lead.partial())[1])
+
+        def accept() -> str:
+            lead.accept(pcm)
+            return lead.partial()
+
+        text: str = self._timed(accept)
+        return text
 
     async def begin(self) -> None:
         """Start an utterance, dropping audio left over from one that was never finished
@@ -242,7 +248,7 @@ class Recognizer:
         if self._side_executor is not None and self._free is not None:
             loop = asyncio.get_running_loop()
             self._side_pending.append(loop.run_in_executor(self._side_executor, self._timed, self._free.accept, pcm))
-        partial = await self._call(self._accept_lead, pcm)
+        partial: str = await self._call(self._accept_lead, pcm)
         self.stats.frames += 1
         self.stats.audio_s += len(pcm) / (2 * self.config.sample_rate)
         return partial

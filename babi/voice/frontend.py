@@ -22,11 +22,12 @@ import logging
 from collections.abc import AsyncIterator, Awaitable, Callable, Sequence
 from dataclasses import dataclass, field
 
+from babi.config import AsrConfig, AsrMode, CleanupConfig, VadConfig
 from babi.intents import command_phrases, normalize_text
-from babi.voice.asr import AsrConfig, AsrMode, Hypothesis, Recognizer, command_in, strip_unk
+from babi.voice.asr import Hypothesis, Recognizer, command_in, strip_unk
 from babi.voice.capture.source import AudioFrame, AudioSource, Framer
-from babi.voice.cleanup import AudioCleaner, CleanupConfig
-from babi.voice.vad import End, EndReason, Segmenter, SpeechDetector, Start, VadConfig
+from babi.voice.cleanup import AudioCleaner
+from babi.voice.vad import End, EndReason, Segmenter, Speech, SpeechDetector, Start
 
 log = logging.getLogger(__name__)
 
@@ -224,6 +225,7 @@ class VoiceFrontEnd:
                 hyp = await asr.finish()
                 self._emit(utt, hyp.text, hyp, frame, early=False, end_reason=decision.reason.value)
             return
+        assert isinstance(decision, Speech)
         await self._feed(asr, *decision.frame)
         if self._utt is utt and self._command_heard_then_silence(utt):
             await self._on_decision(asr, self._segmenter.end_now(EndReason.COMMAND_SILENCE), frame, frame_s)

@@ -39,7 +39,7 @@ class Hearing:
         self.paced = paced
         loop = asyncio.get_running_loop()
         self._first_code: asyncio.Future[CodeSent] = loop.create_future()
-        self._remove = bus.add_listener(self._on_code, CodeSent)  # type: ignore[arg-type]
+        self._remove = bus.add_listener(self._on_code, CodeSent)
         try:
             self.utterance: Utterance = intents.submit(heard.text, source="voice")
         except BaseException:

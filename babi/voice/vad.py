@@ -31,7 +31,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 from typing import Generic, TypeVar
 
 from babi.config import VadConfig
@@ -40,7 +40,7 @@ from babi.voice.capture.source import SAMPLE_RATE, frame_bytes
 T = TypeVar("T")
 
 
-class EndReason(str, Enum):
+class EndReason(StrEnum):
     SILENCE = "silence"
     MAX_LENGTH = "max_length"
     FLUSH = "flush"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from datetime import datetime
 
 import pytest
@@ -51,7 +52,7 @@ async def test_greeting_does_not_shadow_a_question(bot):
 async def test_jokes_rotate_without_repeats(bot):
     told = [await bot.reply("Tell me a joke") for _ in range(len(JOKES))]
     assert sorted(told) == sorted(JOKES)
-    assert all(a != b for a, b in zip(told, told[1:]))
+    assert all(a != b for a, b in itertools.pairwise(told))
     assert await bot.reply("说个笑话。") in JOKES_ZH
 
 

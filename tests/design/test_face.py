@@ -20,7 +20,7 @@ def eye_heights(svg: str) -> list[float]:
 
 
 def mouth_points(svg: str) -> list[float]:
-    path = [p for p in parse(svg).iterfind(".//s:path", NS)][-1]
+    path = list(parse(svg).iterfind(".//s:path", NS))[-1]
     return [float(v) for v in re.findall(r"-?\d+\.\d+", path.get("d", ""))]
 
 
@@ -32,7 +32,7 @@ def brows(svg: str) -> list[tuple[float, float, float, float]]:
 
 
 def face(**genes: int) -> list[int]:
-    base = dict(eye_open=5, eye_tilt=5, brow_height=5, brow_slant=5, mouth_curve=5, mouth_open=0)
+    base = {"eye_open": 5, "eye_tilt": 5, "brow_height": 5, "brow_slant": 5, "mouth_curve": 5, "mouth_open": 0}
     base.update(genes)
     return [*base.values(), 0, 0, 0, 0]
 

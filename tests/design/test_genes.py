@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+import itertools
+
 import pytest
 
 from babi.design.genes import (
@@ -17,7 +19,7 @@ from babi.protocol import Drive, Motor
 def on_time(motion, motor: Motor, drive: Drive) -> int:  # type: ignore[no-untyped-def]
     timeline = motion.timeline()
     total = 0
-    for (t, code), (t_next, _) in zip(timeline, timeline[1:]):
+    for (t, code), (t_next, _) in itertools.pairwise(timeline):
         if code[motor] is drive:
             total += t_next - t
     return total

@@ -65,7 +65,7 @@ async def test_module_on_a_pty_logs_every_frame_and_discarded_run(tmp_path: Path
     try:
         assert path.startswith("/dev/pts/")
         assert link.is_symlink() and os.readlink(link) == path
-        reader, writer = await serial_asyncio.open_serial_connection(url=str(link), baudrate=9600)
+        _reader, writer = await serial_asyncio.open_serial_connection(url=str(link), baudrate=9600)
         sent_at = time.monotonic()
         writer.write(b"00002+")
         await writer.drain()

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 import soxr
 
-from babi.voice.capture.source import SAMPLE_RATE, float_to_pcm16, to_float_mono
 from babi.errors import AudioError
+from babi.voice.capture.source import SAMPLE_RATE, float_to_pcm16, to_float_mono
 
 _ACTIVE_DBFS = -45.0
 

@@ -13,9 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from tests.support.clips import Clip, espeak_available, make_clip
 from babi.errors import ModelError
 from babi.voice.model import resolve_model_path
+from tests.support.clips import Clip, espeak_available, make_clip
 
 
 def _model() -> Path | None:

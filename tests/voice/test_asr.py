@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from babi.voice.asr import AsrConfig, AsrMode, Recognizer, load_model
 from babi.errors import ConfigError, ModelError
 from babi.intents import command_phrases
+from babi.voice.asr import AsrConfig, AsrMode, Recognizer, load_model
 
 from .support import clip, contains_command, needs_espeak, word_overlap
 

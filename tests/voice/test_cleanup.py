@@ -8,13 +8,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from babi.voice.asr import AsrConfig, Recognizer
-from babi.voice.capture import PcmBufferSource
-from babi.voice.cleanup import CHUNK_BYTES, AudioCleaner, CleanupConfig
-from babi.voice.capture.source import AudioFrame
 from babi.config import parse_config
 from babi.errors import AudioError, ConfigError
 from babi.intents import command_phrases
+from babi.voice.asr import AsrConfig, Recognizer
+from babi.voice.capture import PcmBufferSource
+from babi.voice.capture.source import AudioFrame
+from babi.voice.cleanup import CHUNK_BYTES, AudioCleaner, CleanupConfig
 from babi.voice.frontend import VoiceFrontEnd
 
 from .support import Collector, clip, contains_command, needs_espeak

@@ -13,12 +13,12 @@ import numpy as np
 import pytest
 import soxr
 
+from babi.cli.listen import UtteranceRecord, listen, standalone_handler
+from babi.intents import command_phrases
 from babi.voice.asr import AsrConfig
 from babi.voice.capture import PcmBufferSource
-from babi.cli.listen import UtteranceRecord, listen, standalone_handler
-from babi.voice.vad import VadConfig
-from babi.intents import command_phrases
 from babi.voice.frontend import Heard
+from babi.voice.vad import VadConfig
 
 from .support import MODEL, clip, needs_espeak, needs_model
 
@@ -56,7 +56,7 @@ def test_listen_file_prints_one_json_record_per_utterance(speech_wav: Path) -> N
     out = babi("listen", str(speech_wav), "--standalone", "--fast", "--json")
     assert out.returncode == 0, out.stderr.decode()
     records = [json.loads(line) for line in out.stdout.decode().splitlines()]
-    assert [r["text"] for r in records][0] == "open" and records[-1]["text"] == "sing"
+    assert next(r["text"] for r in records) == "open" and records[-1]["text"] == "sing"
     assert len(records) == 3 and records[1]["mode"] == "free"
     assert records[0]["early_commit"] and records[0]["latency_ms"] is None
     assert 0 < records[0]["final_after_ms"] < 300

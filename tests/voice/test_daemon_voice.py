@@ -83,3 +83,45 @@ def test_listen_errors_are_clear(daemon_factory, tmp_path: Path) -> None:
     bad = babi("listen", str(junk), "--socket", str(daemon.socket))
     assert bad.returncode == 1 and "not a WAV file" in bad.stderr
     assert daemon.proc.poll() is None
+
+
+def test_a_spoken_stop_does_not_wait_for_the_chat_answer_before_it(emulator, daemon_factory, tmp_path: Path) -> None:
+    """dance, a question the (slow, 5 s) chat server has not answered yet, then "stop": the
+    stop reaches the body at once, not after the answer (it used to wait for it)."""
+    from tests.test_daemon_chat import ChatServer
+
+    server = ChatServer()
+    server.mode = "slow"
+    try:
+        daemon = daemon_factory(
+            "--port",
+            emulator.pty,
+            config=f'[chat]\nbackend = "openai"\nbase_url = "http://127.0.0.1:{server.port}"\nmodel = "m"\ntimeout_s = 8.0\n'
+            "[voice]\nhalf_duplex = false\n",
+        )
+        gap = b"\x00\x00" * int(SAMPLE_RATE * 1.5)
+        short = b"\x00\x00" * int(SAMPLE_RATE * 0.4)
+        wav = write_wav(
+            tmp_path / "dance-ask-stop.wav",
+            clip("dance").pcm,
+            gap,
+            clip("what is the tallest mountain in the world", seed=3).pcm,
+            short,
+            clip("stop", seed=2).pcm,
+        )
+        records = listen(daemon, wav)
+    finally:
+        server.mode = "ok"
+    by_command = {r["extra"]["command"]: r for r in records}
+    assert {"dance", "stop"} <= set(by_command), [r["text"] for r in records]
+    stop = by_command["stop"]
+    assert stop["extra"]["timings_ms"]["intent"] < 500, stop["extra"]["timings_ms"]
+    frames = emulator.frames()
+    first_stop_after_dance = next(
+        f
+        for f in frames
+        if f["code"] == "00000+" and f["mono"] > min(g["mono"] for g in frames if g["code"] != "00000+")
+    )
+    moving = [f for f in frames if f["code"] != "00000+"]
+    assert first_stop_after_dance["mono"] - moving[0]["mono"] < 6.0  # the 8 s dance was cut by the stop
+    assert frames[-1]["code"] == "00000+"

@@ -14,12 +14,10 @@ from pathlib import Path
 import pytest
 from aiohttp import web
 
-from babi.voice import download, model
 from babi.cli import main as cli_main
 from babi.errors import ModelError
+from babi.voice import download, model
 from babi.voice.model import MavenArtifact, ModelSpec
-
-from .support import MODEL, needs_model
 
 FILES = {
     "am/final.mdl": b"acoustic model " * 1000,

@@ -6,10 +6,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from babi.voice.capture.source import frame_bytes
-from tests.support.clips import silence
 from babi.errors import ConfigError
+from babi.voice.capture.source import frame_bytes
 from babi.voice.vad import End, EndReason, Segmenter, Speech, SpeechDetector, Start, VadConfig
+from tests.support.clips import silence
 
 from .support import clip, needs_espeak
 

@@ -7,15 +7,15 @@ from pathlib import Path
 
 import pytest
 
+from babi.config import Config, parse_config
+from babi.errors import ConfigError
+from babi.intents import command_phrases
 from babi.voice.asr import AsrConfig, AsrMode, Recognizer
 from babi.voice.capture import PcmBufferSource
 from babi.voice.cleanup import CleanupConfig
-from tests.support.clips import silence
-from babi.config import Config, parse_config
-from babi.errors import ConfigError
-from babi.voice.vad import VadConfig
-from babi.intents import command_phrases
 from babi.voice.frontend import Heard, VoiceFrontEnd
+from babi.voice.vad import VadConfig
+from tests.support.clips import silence
 
 from .support import Collector, clip, contains_command, needs_espeak, word_overlap
 

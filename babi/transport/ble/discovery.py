@@ -15,8 +15,8 @@ from bleak.backends.scanner import AdvertisementData
 from bleak.exc import BleakError
 from bleak.uuids import normalize_uuid_str
 
-from babi.errors import TransportError
 from babi.config import BleConfig
+from babi.errors import TransportError
 from babi.transport.ble.config import CONFIG_SECTION, MODULES
 from babi.transport.ble.errors import bluetooth_error
 

@@ -22,11 +22,10 @@ from bleak.backends.characteristic import BleakGATTCharacteristic
 from bleak.backends.device import BLEDevice
 from bleak.exc import BleakError
 
-from babi.errors import LinkLostError, TransportError
+from babi.config import BleConfig
+from babi.errors import ConfigError, LinkLostError, TransportError
 from babi.protocol import MotorCode
 from babi.transport import LostCallback, ensure_code
-from babi.config import BleConfig
-from babi.errors import ConfigError
 from babi.transport.ble.config import CONFIG_SECTION, MODULES
 from babi.transport.ble.discovery import ScannerFactory, find_device
 from babi.transport.ble.errors import bluetooth_error

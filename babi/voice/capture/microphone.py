@@ -46,7 +46,8 @@ def import_sounddevice() -> ModuleType:
         raise AudioError(
             "cannot use the microphone: the sounddevice package is missing (pip install sounddevice)"
         ) from exc
-    return sounddevice
+    module: ModuleType = sounddevice
+    return module
 
 
 def input_devices(sd: ModuleType) -> list[str]:

@@ -132,4 +132,5 @@ def to_float_mono(samples: np.ndarray, channels: int) -> np.ndarray:
 
 
 def float_to_pcm16(x: np.ndarray) -> bytes:
-    return (np.clip(x, -1.0, 1.0) * 32767.0).astype("<i2").tobytes()
+    pcm: bytes = (np.clip(x, -1.0, 1.0) * 32767.0).astype("<i2").tobytes()
+    return pcm

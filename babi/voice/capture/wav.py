@@ -6,7 +6,7 @@ import wave
 from collections.abc import AsyncIterator
 from pathlib import Path
 from types import TracebackType
-from typing import Self
+from typing import Any, Self
 
 import numpy as np
 import soxr
@@ -22,7 +22,7 @@ from babi.voice.capture.source import (
     to_float_mono,
 )
 
-_DTYPES = {1: np.uint8, 2: np.dtype("<i2"), 4: np.dtype("<i4")}
+_DTYPES: dict[int, np.dtype[Any]] = {1: np.dtype(np.uint8), 2: np.dtype("<i2"), 4: np.dtype("<i4")}
 
 
 def _decode(raw: bytes, width: int) -> np.ndarray:
@@ -34,7 +34,8 @@ def _decode(raw: bytes, width: int) -> np.ndarray:
     dtype = _DTYPES.get(width)
     if dtype is None:
         raise AudioError(f"unsupported WAV sample width {width * 8} bits")
-    return np.frombuffer(raw[: len(raw) - len(raw) % width], dtype=dtype)
+    samples: np.ndarray = np.frombuffer(raw[: len(raw) - len(raw) % width], dtype=dtype)
+    return samples
 
 
 def read_wav_16k(path: str | Path) -> bytes:

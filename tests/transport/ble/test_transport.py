@@ -24,12 +24,11 @@ from bleak.exc import BleakBluetoothNotAvailableError, BleakBluetoothNotAvailabl
 
 from babi.cli import main as cli_main
 from babi.cli import scan as scan_cli
+from babi.config import BleConfig, parse_config
 from babi.errors import ConfigError, LinkLostError, TransportError
 from babi.events import ChipNotification, EventBus
 from babi.protocol import MotorCode
 from babi.transport import Transport
-from babi.transport.ble import discovery as ble_scan
-from babi.config import BleConfig, parse_config
 from babi.transport.ble import (
     HM10_CHARACTERISTIC_UUID,
     HM10_SERVICE_UUID,
@@ -38,6 +37,7 @@ from babi.transport.ble import (
     NUS_TX_UUID,
     BleTransport,
 )
+from babi.transport.ble import discovery as ble_scan
 
 from .fake_bleak import FakePeripheral, FakeRadio, Write, nus_services
 
@@ -611,8 +611,8 @@ def test_ble_config_from_the_loaders_section():
     assert (config.address, config.name, config.characteristic, config.notify_characteristic) == ("", "BaBi", "", "")
     assert config.write_uuid == HM10_CHARACTERISTIC_UUID
     config = parse_config(
-        '[transport.ble]\naddress = "%s"\nmodule = "nus"\n'
-        'notify_characteristic = "6E400003-B5A3-F393-E0A9-E50E24DCCA9E"\nconnect_timeout_s = 3.0\n' % ROBOT
+        f'[transport.ble]\naddress = "{ROBOT}"\nmodule = "nus"\n'
+        'notify_characteristic = "6E400003-B5A3-F393-E0A9-E50E24DCCA9E"\nconnect_timeout_s = 3.0\n'
     ).transport.ble
     assert (config.address, config.write_uuid, config.notify_characteristic, config.connect_timeout_s) == (
         ROBOT,

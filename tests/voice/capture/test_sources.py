@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from babi.errors import AudioError
 from babi.voice.capture import MicrophoneSource, PcmBufferSource, RawPcmSource, WavFileSource, read_wav_16k
 from babi.voice.capture.source import Framer, frame_bytes
-from babi.errors import AudioError
 
 from ..support import MODEL, clip, needs_espeak, needs_model
 
