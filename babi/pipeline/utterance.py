@@ -92,11 +92,10 @@ class Replier:
         command: str | None = None,
         motion: str | None = None,
         emotion: str | None = None,
-        speak: bool = True,
         interrupted: bool = False,
     ) -> Reply:
         loop = asyncio.get_running_loop()
-        spoken = self.speech.say(text) if speak and not interrupted else False
+        spoken = False if interrupted else self.speech.say(text)
         reply = Reply(
             text=text,
             intent="command" if command else "chat",
