@@ -28,7 +28,7 @@ def test_running_daemon_and_chat_backends(tmp_path: Path) -> None:
     server = ChatServer()
     try:
         config = tmp_path / "c.toml"
-        config.write_text(f'[chat]\nbackend = "ollama"\nbase_url = "http://127.0.0.1:{server.port}"\n')
+        config.write_text(f'[chat]\nbackend = "ollama"\nbase_url = "http://127.0.0.1:{server.port}"\nmodel = "m"\n')
         daemon = start_daemon(tmp_path)
         try:
             rc, found = findings("--config", str(config), "--socket", str(daemon.socket))
@@ -38,7 +38,7 @@ def test_running_daemon_and_chat_backends(tmp_path: Path) -> None:
         # Ollama's /api/tags is not served by the test server: HTTP 404 is reported, not hidden.
         assert found["chat"]["ok"] is False and "HTTP 404" in found["chat"]["detail"]
         config.write_text(
-            f'[chat]\nbackend = "openai"\nbase_url = "http://127.0.0.1:{server.port}"\n'
+            f'[chat]\nbackend = "openai"\nbase_url = "http://127.0.0.1:{server.port}"\nmodel = "m"\n'
             f'api_key_env = "BABI_DOCTOR_KEY_UNSET"\n'
         )
         rc, found = findings("--config", str(config))
