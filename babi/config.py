@@ -91,8 +91,14 @@ class DaemonConfig(Section):
     else $XDG_RUNTIME_DIR/babi/babi.sock, else /tmp/babi-$UID/babi.sock."""
     socket_group: StrictStr = ""
     """Group that may use the socket (mode 0660); empty: owner only (0600)."""
-    language: Literal["en", "zh"] = "en"
-    """Language of the command list and replies."""
+    languages: Annotated[tuple[Literal["en", "zh"], ...], Field(strict=False, min_length=1)] = ("en", "zh")
+    """Languages BaBi understands at once: every utterance is matched against the command
+    lists of all of them and answered in its own; the first is used where an utterance
+    shows no language of its own."""
+    state_dir: StrictStr = ""
+    """Where babi keeps what must survive a restart (reminders, schedule); empty:
+    $BABI_STATE_DIR, else $STATE_DIRECTORY (systemd's StateDirectory=), else the user
+    state dir (~/.local/state/babi)."""
     max_pending: Annotated[int, Field(gt=0, le=10_000)] = 64
     """Utterances waiting to be handled; beyond this a request is refused as busy."""
     request_timeout_s: Annotated[float, Field(gt=0, le=3600, allow_inf_nan=False)] = 30.0
@@ -100,6 +106,18 @@ class DaemonConfig(Section):
     """Directories of plugin modules (relative to the config file's directory)."""
     disabled_plugins: Strings = ()
     log_level: Literal["debug", "info", "warning", "error"] = "info"
+
+    @field_validator("languages")
+    @classmethod
+    def _each_once(cls, value: tuple[str, ...]) -> tuple[str, ...]:
+        if len(set(value)) != len(value):
+            raise ValueError(f"lists a language twice: {list(value)}")
+        return value
+
+    @property
+    def language(self) -> str:
+        """The first of `languages`: what an utterance with no language of its own gets."""
+        return self.languages[0]
 
 
 # --- the body ---------------------------------------------------------------------------
@@ -319,6 +337,9 @@ class SpeechConfig(Section):
     """"pyttsx3", "wavfile" (espeak-ng to WAV files) or "null"."""
     voice: StrictStr = ""
     """Engine voice ("" = the engine's default; espeak-ng: "en", "cmn")."""
+    voices: dict[str, StrictStr] = Field(default_factory=dict)
+    """``speech.voices.LANG``: the voice for replies in LANG (en, zh); a language not named
+    here gets the engine's own voice for it (espeak-ng: "cmn" for zh), English gets `voice`."""
     rate_wpm: Annotated[int, Field(gt=0, le=1000)] = 170
     volume: Annotated[float, Field(ge=0, le=1)] = 1.0
     """0.0-1.0 (pyttsx3)."""

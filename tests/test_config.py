@@ -48,7 +48,9 @@ def test_every_default_key_is_documented_in_config_toml() -> None:
     ("text", "message"),
     [
         ('[daemon]\nlangauge = "en"\n', r"x.toml:2: daemon.langauge: unknown key"),
-        ('[daemon]\nlanguage = "fr"\n', r"x.toml:2: daemon.language: must be one of 'en', 'zh', got 'fr'"),
+        ('[daemon]\nlanguages = ["fr"]\n', r"x.toml:2: daemon.languages.0: must be one of 'en', 'zh', got 'fr'"),
+        ('[daemon]\nlanguages = []\n', r"x.toml:2: daemon.languages"),
+        ('[daemon]\nlanguages = ["en", "en"]\n', r"x.toml:2: daemon.languages: lists a language twice"),
         ('\n\n[transport.serial]\nbaudrate = "fast"\n', r"x.toml:4: transport.serial.baudrate: must be a whole number"),
         ("[motion]\nkeepalive_s = -1\n", r"x.toml:2: motion.keepalive_s: must be >= 0"),
         ('[motion]\nfiles = "a.toml"\n', r"motion.files: must be a list"),
