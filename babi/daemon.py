@@ -27,7 +27,8 @@ from babi.config import Config, socket_path
 from babi.control import ControlServer, Handler, require_str
 from babi.errors import BabiError, ConfigError
 from babi.events import EventBus
-from babi.intents import DEFAULT_COMMANDS, IntentMatcher, command_phrases, commands_from_config, merge_commands
+from babi.intents import DEFAULT_COMMANDS, command_phrases, commands_from_config, merge_commands
+from babi.languages import MultilingualMatcher
 from babi.motions import MotionLibrary
 from babi.notify import SystemdNotifier
 from babi.pipeline import BODY_NOT_CONNECTED, ChatStage, FaceStage, IntentStage, Replier, SpeechStage
@@ -134,7 +135,6 @@ class Daemon:
             chat,
             replier,
             self.bus,
-            language=config.daemon.language,
             maxsize=config.daemon.max_pending,
         )
         self.tasks.spawn(self.speech.run(), "speech")
@@ -142,7 +142,7 @@ class Daemon:
         self.tasks.spawn(self.intents.run(), "intents")
         if self.face is not None:
             self.tasks.spawn(self.face.run(), "face")
-        self.command_phrases = list(command_phrases(matcher.commands, config.daemon.language))
+        self.command_phrases = list(command_phrases(matcher.commands, config.voice.asr.lang))
         if config.voice.input == "mic":
             from babi.voice.input import VoiceInput
 
@@ -181,7 +181,7 @@ class Daemon:
             motions.load_file(self.config.resolve(path))
         return motions
 
-    def _matcher(self, motions: MotionLibrary) -> IntentMatcher:
+    def _matcher(self, motions: MotionLibrary) -> MultilingualMatcher:
         """Built-in < plugins' < config's commands, each checked to play a motion that exists
         before anything moves."""
         config = self.config
@@ -198,7 +198,7 @@ class Daemon:
                     if command.name in config.commands:
                         raise config.error(f"commands.{command.name}.motion", str(exc)) from None
                     raise ConfigError(f"command {command.name!r} plays an unknown motion: {exc}") from None
-        return IntentMatcher(commands, language=config.daemon.language)
+        return MultilingualMatcher(commands, config.daemon.languages)
 
     def _chat_backend(self) -> ChatBackend:
         http = httpx.AsyncClient(timeout=self.config.chat.timeout_s)
@@ -333,6 +333,7 @@ class Daemon:
             "uptime_s": round(time.time() - self.started_at, 3),
             "socket": str(self.socket_path),
             "language": self.config.daemon.language,
+            "languages": list(self.config.daemon.languages),
             "body": self.body.status(),
             "speech": {"engine": getattr(self.speech.speaker, "name", "?"), "speaking": self.speech.speaking},
             "chat": {"backend": getattr(self.chat_backend, "name", "?")},

@@ -118,9 +118,12 @@ def start_daemon(
 ) -> DaemonProcess:
     socket = tmp_path / "babi.sock"
     config_path = tmp_path / "config.toml"
-    config_path.write_text('[speech]\nengine = "null"\n[audio]\nplayer = "null"\n' + config)
+    header = ("" if "[speech]" in config else '[speech]\nengine = "null"\n') + (
+        "" if "[audio]" in config else '[audio]\nplayer = "null"\n'
+    )
+    config_path.write_text(header + config)
     log_path = tmp_path / "daemon.log"
-    env = {**os.environ, **(env or {})}
+    env = {**os.environ, "BABI_STATE_DIR": str(tmp_path / "state"), **(env or {})}
     proc = subprocess.Popen(
         [PYTHON, "-m", "babi", "-v", "run", "--config", str(config_path), "--socket", str(socket), *args],
         stdout=subprocess.DEVNULL,

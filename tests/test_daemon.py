@@ -76,7 +76,7 @@ def test_socket_is_private_and_removed_on_sigterm(daemon_factory) -> None:
 
 def test_bad_config_exits_non_zero_naming_the_key(tmp_path: Path) -> None:
     bad = tmp_path / "bad.toml"
-    bad.write_text('[daemon]\nlanguage = "en"\n\n[motion]\nkeepalive_s = "often"\n')
+    bad.write_text('[daemon]\nlanguages = ["en"]\n\n[motion]\nkeepalive_s = "often"\n')
     result = babi("run", "--config", str(bad), "--socket", str(tmp_path / "s.sock"))
     assert result.returncode != 0
     assert "motion.keepalive_s" in result.stderr and f"{bad}:5" in result.stderr

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Protocol
 
 from babi.errors import BabiError, BusyError, MotionError
 from babi.events import EventBus, IntentMatched, UtteranceHeard
-from babi.intents import IntentMatcher
+from babi.intents import Command, Intent
 from babi.motions import MotionLibrary
 from babi.pipeline.speech import SpeechStage
 from babi.pipeline.utterance import BODY_NOT_CONNECTED, BUSY, Replier, Utterance
@@ -25,6 +25,15 @@ if TYPE_CHECKING:
     from babi.pipeline.chat import ChatStage
 
 log = logging.getLogger(__name__)
+
+
+class Matcher(Protocol):
+    """What the intent stage needs of matching: `babi.intents.IntentMatcher` for one
+    language, `babi.languages.MultilingualMatcher` for several."""
+
+    commands: list[Command]
+
+    def match(self, text: str) -> Intent: ...
 
 
 class MotionPlayer(Protocol):
@@ -48,7 +57,7 @@ class MotionPlayer(Protocol):
 class IntentStage:
     def __init__(
         self,
-        matcher: IntentMatcher,
+        matcher: Matcher,
         motions: MotionLibrary,
         body: MotionPlayer,
         speech: SpeechStage,
@@ -56,7 +65,6 @@ class IntentStage:
         replier: Replier,
         bus: EventBus,
         *,
-        language: str = "en",
         maxsize: int = 64,
     ) -> None:
         self.matcher = matcher
@@ -66,7 +74,6 @@ class IntentStage:
         self.chat = chat
         self.replier = replier
         self.bus = bus
-        self.language = language
         self.queue: asyncio.Queue[Utterance] = asyncio.Queue(maxsize=maxsize)
         self._stopping: set[asyncio.Task[None]] = set()
 
@@ -116,7 +123,8 @@ class IntentStage:
         if command is None:
             await self.chat.submit(utterance)
             return
-        reply = command.reply(self.language) or ""
+        language = intent.language
+        reply = command.reply(language) or ""
         if self.replier.overtaken(utterance):
             self.replier.finish(utterance, reply, command=command.name, interrupted=True)
             return
@@ -124,7 +132,7 @@ class IntentStage:
         if motion is not None:
             self.motions[motion]  # unknown motion: error before anything moves
             if not self.body.body_connected:
-                text = BODY_NOT_CONNECTED.get(self.language, BODY_NOT_CONNECTED["en"])
+                text = BODY_NOT_CONNECTED.get(language, BODY_NOT_CONNECTED["en"])
                 self.replier.finish(utterance, text, command=command.name)
                 return
             try:
@@ -144,7 +152,7 @@ class IntentStage:
                 utterance.reply.set_exception(BabiError(f"stop failed: {exc}"))
             return
         command = utterance.intent.command
-        self.replier.finish(utterance, command.reply(self.language) or "", command=command.name)
+        self.replier.finish(utterance, command.reply(utterance.intent.language) or "", command=command.name)
 
     def _publish_intent(self, utterance: Utterance) -> None:
         intent = utterance.intent

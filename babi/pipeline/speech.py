@@ -18,16 +18,17 @@ class SpeechStage:
     def __init__(self, speaker: Speaker, bus: EventBus, *, maxsize: int = 16) -> None:
         self.speaker = speaker
         self.bus = bus
-        self.queue: asyncio.Queue[str] = asyncio.Queue(maxsize=maxsize)
+        self.queue: asyncio.Queue[tuple[str, str | None]] = asyncio.Queue(maxsize=maxsize)
         self.speaking: str | None = None
         self._current: asyncio.Task[None] | None = None
 
-    def say(self, text: str) -> bool:
-        """Queue `text`; False when there is nothing to say or no room."""
+    def say(self, text: str, *, language: str | None = None) -> bool:
+        """Queue `text`, to be spoken with `language`'s voice; False when there is nothing
+        to say or no room."""
         if not text:
             return False
         try:
-            self.queue.put_nowait(text)
+            self.queue.put_nowait((text, language))
         except asyncio.QueueFull:
             log.warning("speech queue full; not speaking %r", text)
             return False
@@ -47,10 +48,10 @@ class SpeechStage:
     async def run(self) -> None:
         loop = asyncio.get_running_loop()
         while True:
-            text = await self.queue.get()
+            text, language = await self.queue.get()
             self.speaking = text
             self.bus.publish(SpeakingStarted(t=loop.time(), text=text))
-            self._current = current = asyncio.create_task(self.speaker.speak(text), name="babi-speak")
+            self._current = current = asyncio.create_task(self.speaker.speak(text, language=language), name="babi-speak")
             interrupted = False
             try:
                 await asyncio.wait({current})

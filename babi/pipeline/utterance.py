@@ -30,6 +30,8 @@ class Reply:
     command: str | None = None
     motion: str | None = None
     emotion: str | None = None
+    language: str | None = None
+    """The utterance's language, which the reply is in and spoken in."""
     spoken: bool = False
     interrupted: bool = False
     """A stop came after the utterance and before its answer: nothing was said or moved."""
@@ -44,6 +46,7 @@ class Reply:
             "command": self.command,
             "motion": self.motion,
             "emotion": self.emotion,
+            "language": self.language,
             "spoken": self.spoken,
             "interrupted": self.interrupted,
             "timings_ms": {
@@ -95,13 +98,15 @@ class Replier:
         interrupted: bool = False,
     ) -> Reply:
         loop = asyncio.get_running_loop()
-        spoken = False if interrupted else self.speech.say(text)
+        language = utterance.intent.language if utterance.intent is not None else None
+        spoken = False if interrupted else self.speech.say(text, language=language)
         reply = Reply(
             text=text,
             intent="command" if command else "chat",
             command=command,
             motion=None if interrupted else motion,
             emotion=None if interrupted else emotion,
+            language=language,
             spoken=spoken,
             interrupted=interrupted,
             t_received=utterance.t_received,

@@ -29,8 +29,14 @@ def create_player(config: AudioConfig | None = None) -> AudioPlayer:
 
 
 def create_speaker(config: SpeechConfig | None = None, *, on_event: SpeechEventCallback | None = None) -> SpeakerBase:
-    """Build (not start) the configured speaker."""
+    """Build (not start) the configured speaker, with its voice per language."""
     config = config or SpeechConfig()
+    speaker = _create_speaker(config, on_event)
+    speaker.voices = dict(config.voices)
+    return speaker
+
+
+def _create_speaker(config: SpeechConfig, on_event: SpeechEventCallback | None) -> SpeakerBase:
     if config.engine == "pyttsx3":
         output = config.output
         if output == "auto":

@@ -16,6 +16,7 @@ import shutil
 import wave
 from dataclasses import dataclass
 from pathlib import Path
+from typing import ClassVar
 
 from babi.errors import SpeechError
 from babi.speech.speaker import SpeakerBase, SpeechEventCallback
@@ -28,6 +29,7 @@ class Utterance:
     text: str
     path: Path
     seconds: float
+    voice: str = "en"
 
 
 def fix_wav_header(data: bytes) -> bytes:
@@ -104,6 +106,7 @@ class WavFileSpeaker(SpeakerBase):
     """
 
     name = "wavfile"
+    default_voices: ClassVar[dict[str, str]] = {"zh": "cmn"}
 
     def __init__(
         self,
@@ -133,8 +136,8 @@ class WavFileSpeaker(SpeakerBase):
             raise SpeechError(f"cannot create speech.wav_dir {self.directory}: {exc}") from None
         self._count = len(list(self.directory.glob("[0-9][0-9][0-9][0-9]-*.wav")))
 
-    async def _say(self, text: str) -> None:
-        data = await espeak_wav(text, voice=self.voice, rate_wpm=self.rate_wpm, executable=self.executable)
+    async def _say(self, text: str, voice: str | None = None) -> None:
+        data = await espeak_wav(text, voice=voice or self.voice, rate_wpm=self.rate_wpm, executable=self.executable)
         self._count += 1
         path = self.directory / f"{self._count:04d}-{_slug(text)}.wav"
         tmp = path.with_suffix(".tmp")
@@ -142,7 +145,7 @@ class WavFileSpeaker(SpeakerBase):
         tmp.replace(path)
         with wave.open(str(path), "rb") as w:
             seconds = w.getnframes() / w.getframerate()
-        self.utterances.append(Utterance(text, path, seconds))
-        log.info("said %r -> %s (%.2f s)", text, path, seconds)
+        self.utterances.append(Utterance(text, path, seconds, voice or self.voice))
+        log.info("said %r -> %s (%.2f s, voice %s)", text, path, seconds, voice or self.voice)
         if self.realtime:
             await asyncio.sleep(seconds)

@@ -41,7 +41,7 @@ from babi.speech.speaker import SpeakerBase, SpeechEventCallback, estimate_durat
 
 log = logging.getLogger(__name__)
 
-_Job = tuple[str, "Path | None", "Future[None]"]
+_Job = tuple[str, "str | None", "Path | None", "Future[None]"]
 
 
 def _platform_driver() -> str:
@@ -61,6 +61,7 @@ class Pyttsx3Speaker(SpeakerBase):
     """
 
     name = "pyttsx3"
+    default_voices: ClassVar[dict[str, str]] = {"zh": "sit/cmn"}
     _running: ClassVar[Pyttsx3Speaker | None] = None
 
     def __init__(
@@ -91,6 +92,8 @@ class Pyttsx3Speaker(SpeakerBase):
         self._count = 0
         self._broken: str | None = None
         self._safe_stop = (driver or _platform_driver()) != "espeak"
+        self._base_voice: Any = None
+        self._current_voice: Any = None
 
     async def start(self) -> None:
         if self._thread is not None:
@@ -122,7 +125,7 @@ class Pyttsx3Speaker(SpeakerBase):
             self._tmp.cleanup()
             self._tmp = None
 
-    async def _say(self, text: str) -> None:
+    async def _say(self, text: str, voice: str | None = None) -> None:
         if self._thread is None:
             raise SpeechError("Pyttsx3Speaker.speak() before start()")
         if self._broken is not None:
@@ -132,7 +135,7 @@ class Pyttsx3Speaker(SpeakerBase):
             self._count += 1
             path = Path(self._tmp.name) / f"utterance-{self._count:05d}.wav"
         done: Future[None] = Future()
-        self._jobs.put((text, path, done))
+        self._jobs.put((text, voice, path, done))
         deadline = 10.0 + self._limit(text) * (1 + self._jobs.qsize())
         try:
             async with asyncio.timeout(deadline):
@@ -172,6 +175,8 @@ class Pyttsx3Speaker(SpeakerBase):
             _quiet_espeak_driver()
             if self.voice is not None:
                 engine.setProperty("voice", self.voice)
+            self._base_voice = engine.getProperty("voice")
+            self._current_voice = self._base_voice
             if self.rate_wpm is not None:
                 engine.setProperty("rate", self.rate_wpm)
             if self.volume is not None:
@@ -200,11 +205,15 @@ class Pyttsx3Speaker(SpeakerBase):
     def _on_finished(self, name: str, completed: bool) -> None:
         self._finished.set()
 
-    def _run_job(self, engine: Any, text: str, path: Path | None, done: Future[None]) -> None:
+    def _run_job(self, engine: Any, text: str, voice: str | None, path: Path | None, done: Future[None]) -> None:
         if not done.set_running_or_notify_cancel():
             return
         self._finished.clear()
         try:
+            wanted = voice or self._base_voice
+            if wanted != self._current_voice:
+                engine.setProperty("voice", wanted)
+                self._current_voice = wanted
             if path is None:
                 engine.say(text)
             else:

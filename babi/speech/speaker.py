@@ -13,7 +13,7 @@ import asyncio
 import logging
 import re
 from collections.abc import Awaitable, Callable
-from typing import Literal, Protocol, runtime_checkable
+from typing import ClassVar, Literal, Protocol, runtime_checkable
 
 log = logging.getLogger(__name__)
 
@@ -34,8 +34,9 @@ class Speaker(Protocol):
     async def stop(self) -> None:
         """Interrupt what is being said and release the engine."""
 
-    async def speak(self, text: str) -> None:
-        """Say `text`; returns when it has been said or was interrupted."""
+    async def speak(self, text: str, *, language: str | None = None) -> None:
+        """Say `text` in `language`'s voice (None: the configured voice); returns when it
+        has been said or was interrupted."""
 
     async def interrupt(self) -> None:
         """Stop the current utterance and drop the waiting ones."""
@@ -52,9 +53,13 @@ class SpeakerBase:
     """Serialisation, interruption and events shared by the speakers; subclasses give `_say`."""
 
     name = "speaker"
+    default_voices: ClassVar[dict[str, str]] = {}
+    """The engine's own voice per language, where it is not the configured one."""
 
     def __init__(self, *, on_event: SpeechEventCallback | None = None) -> None:
         self.on_event = on_event
+        self.voices: dict[str, str] = {}
+        """Config ``speech.voices``: the voice per language; wins over `default_voices`."""
         self._lock = asyncio.Lock()
         self._generation = 0
         self._interrupted = asyncio.Event()
@@ -74,10 +79,17 @@ class SpeakerBase:
     async def __aexit__(self, *exc: object) -> None:
         await self.stop()
 
-    async def speak(self, text: str) -> None:
+    def voice_for(self, language: str | None) -> str | None:
+        """The voice for `language`; None: the engine's configured voice."""
+        if language is None:
+            return None
+        return self.voices.get(language) or self.default_voices.get(language)
+
+    async def speak(self, text: str, *, language: str | None = None) -> None:
         text = text.strip()
         if not text:
             return
+        voice = self.voice_for(language)
         generation = self._generation
         async with self._lock:
             if generation != self._generation:
@@ -86,7 +98,7 @@ class SpeakerBase:
             self.speaking = text
             self._emit("speaking_started", text)
             try:
-                await self._until_interrupted(self._say(text))
+                await self._until_interrupted(self._say(text, voice))
             finally:
                 self.speaking = None
                 self._emit("speaking_finished", text)
@@ -97,7 +109,8 @@ class SpeakerBase:
         if self.speaking is not None:
             await self._interrupt_engine()
 
-    async def _say(self, text: str) -> None:
+    async def _say(self, text: str, voice: str | None = None) -> None:
+        """Say `text`, in `voice` when given (else the engine's configured voice)."""
         raise NotImplementedError
 
     async def _interrupt_engine(self) -> None:
@@ -142,9 +155,11 @@ class NullSpeaker(SpeakerBase):
         self.realtime = realtime
         self.wpm = wpm
         self.spoken: list[str] = []
+        self.voices_used: list[str | None] = []
 
-    async def _say(self, text: str) -> None:
-        log.info("say: %s", text)
+    async def _say(self, text: str, voice: str | None = None) -> None:
+        log.info("say%s: %s", f" ({voice})" if voice else "", text)
         self.spoken.append(text)
+        self.voices_used.append(voice)
         if self.realtime:
             await asyncio.sleep(estimate_duration(text, self.wpm))
