@@ -820,6 +820,14 @@ class _Locator:
         return None
 
 
+def state_dir(config: Config, env: Mapping[str, str] | None = None) -> Path:
+    """$BABI_STATE_DIR beats daemon.state_dir beats $STATE_DIRECTORY (systemd) beats the
+    user state dir (`babi.paths.resolve_state_dir`)."""
+    from babi.paths import resolve_state_dir
+
+    return resolve_state_dir(config.daemon.state_dir, config.base_dir, env)
+
+
 def socket_path(config: Config | None, override: str | None = None) -> Path:
     """--socket beats $BABI_SOCKET beats daemon.socket beats the runtime-dir default."""
     if override:

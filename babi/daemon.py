@@ -23,7 +23,7 @@ from babi import __version__
 from babi.body import Body, backoff, scheduler_config
 from babi.chat.backend import ChatBackend
 from babi.chat.registry import create_backend
-from babi.config import Config, socket_path
+from babi.config import Config, socket_path, state_dir
 from babi.control import ControlServer, Handler, require_str
 from babi.errors import BabiError, ConfigError
 from babi.events import EventBus
@@ -32,6 +32,8 @@ from babi.languages import MultilingualMatcher
 from babi.motions import MotionLibrary
 from babi.notify import SystemdNotifier
 from babi.pipeline import BODY_NOT_CONNECTED, ChatStage, FaceStage, IntentStage, Replier, SpeechStage
+from babi.pipeline.announce import Announcer, BodyPosture, SkillHost
+from babi.pipeline.followup import FollowUps
 from babi.plugins import PluginManager
 from babi.speech.engines import create_player, create_speaker, start_speaker
 from babi.speech.player import AudioPlayer
@@ -67,6 +69,8 @@ class Daemon:
         self._player_override = player
         self._emulator_log = emulator_log
         self.tasks = TaskSupervisor(on_failure=self._task_failed)
+        self.skill_tasks = TaskSupervisor()
+        """Tasks skills spawn (`SkillHost.spawn`): logged when they fail, never fatal."""
         self.exit_code = 0
         """Non-zero when a long-lived task died: `babi run` exits with it."""
         self._closers: list[Callable[[], Any]] = []
@@ -79,6 +83,9 @@ class Daemon:
         self.face: FaceStage | None = None
         self.voice: VoiceInput | None = None
         self.command_phrases: list[str] = []
+        self.announcer: Announcer | None = None
+        self.followups = FollowUps(on_timeout_text=self._announce_soon)
+        self.skills: list[Any] = []
 
     # --- lifecycle --------------------------------------------------------------------
 
@@ -126,6 +133,7 @@ class Daemon:
             emotions=self.face,
             history_turns=config.chat.history_turns,
             maxsize=max(1, config.daemon.max_pending // 2),
+            followups=self.followups,
         )
         self.intents = IntentStage(
             matcher,
@@ -136,12 +144,17 @@ class Daemon:
             replier,
             self.bus,
             maxsize=config.daemon.max_pending,
+            answer_timeout_s=config.daemon.request_timeout_s,
         )
         self.tasks.spawn(self.speech.run(), "speech")
         self.tasks.spawn(chat.run(), "chat")
         self.tasks.spawn(self.intents.run(), "intents")
         if self.face is not None:
             self.tasks.spawn(self.face.run(), "face")
+        posture = BodyPosture(self.bus)
+        self._closers.append(_sync_closer(posture.close))
+        self.announcer = Announcer(self.speech, self.bus, self.body, posture)
+        await self._start_skills(chat)
         self.command_phrases = list(command_phrases(matcher.commands, config.voice.asr.lang))
         if config.voice.input == "mic":
             from babi.voice.input import VoiceInput
@@ -162,6 +175,35 @@ class Daemon:
             getattr(speaker, "name", "?"),
             getattr(self.chat_backend, "name", "?"),
         )
+
+    async def _start_skills(self, chat: ChatStage) -> None:
+        """Give skills that act on their own (``start(host)``) their host; one that fails
+        to start is dropped, logged and shown in `babi status`, and the daemon runs on."""
+        assert self.announcer is not None
+        directory = state_dir(self.config)
+        host = SkillHost(self.announcer, directory, tuple(self.config.daemon.languages), self.skill_tasks.spawn)
+        for skill in list(chat.skills):
+            start = getattr(skill, "start", None)
+            if start is None:
+                continue
+            name = getattr(skill, "name", repr(skill))
+            try:
+                await start(host)
+            except asyncio.CancelledError:
+                raise
+            except Exception as exc:
+                log.error("skill %s failed to start and is disabled: %s: %s", name, type(exc).__name__, exc)
+                chat.skills.remove(skill)
+                self.plugins.skill_failed(skill, f"{type(exc).__name__}: {exc}")
+                continue
+            stop = getattr(skill, "stop", None)
+            if stop is not None:
+                self._closers.append(stop)
+        self.skills = chat.skills
+
+    def _announce_soon(self, text: str, language: str) -> None:
+        if self.announcer is not None:
+            self.skill_tasks.spawn(self.announcer.announce(text, language=language, motion=None), "announce")
 
     def handlers(self) -> dict[str, Handler]:
         """The daemon's requests by type; the control socket (and any other front door) serves these."""
@@ -214,6 +256,8 @@ class Daemon:
         if self.control is not None:
             await self.control.close()
         await self.tasks.close()
+        await self.skill_tasks.close()
+        await self.followups.close()
         for closer in reversed(self._closers):
             try:
                 await closer()
@@ -298,6 +342,14 @@ class Daemon:
         )
         return {"utterances": records}
 
+    def _skill_status(self) -> dict[str, Any]:
+        found = {}
+        for skill in self.skills:
+            status = _skill_status_of(skill)
+            if status is not None:
+                found[str(getattr(skill, "name", skill))] = status
+        return found
+
     # --- control requests -------------------------------------------------------------
 
     async def _on_say(self, request: dict[str, Any]) -> dict[str, Any]:
@@ -341,8 +393,20 @@ class Daemon:
             "voice": self.voice.status() if self.voice else {"input": "none"},
             "pending": {"utterances": self.intents.queue.qsize(), "chat": self.intents.chat.queue.qsize()},
             "plugins": self.plugins.status(),
+            "skills": self._skill_status(),
+            "followup": self.followups.status(),
             "motions": sorted(self.body.motions),
         }
+
+
+def _skill_status_of(skill: Any) -> dict[str, Any] | None:
+    status = getattr(skill, "status", None)
+    if status is None:
+        return None
+    try:
+        return dict(status())
+    except Exception as exc:
+        return {"error": f"{type(exc).__name__}: {exc}"}
 
 
 def _sync_closer(func: Callable[[], None]) -> Callable[[], Any]:

@@ -46,6 +46,8 @@ class Registry:
     skills: list[Any] = field(default_factory=list)
     transports: dict[str, Callable[..., Any]] = field(default_factory=dict)
     chat_backends: dict[str, BackendFactory] = field(default_factory=dict)
+    owners: dict[int, str] = field(default_factory=dict)
+    """id(skill) -> the plugin that added it."""
 
 
 class PluginContext:
@@ -67,9 +69,12 @@ class PluginContext:
         self.staged.motions.extend(load_motion_file(path))
 
     def add_skill(self, skill: Any) -> None:
+        """A skill answers utterances before the chat backend (`babi.pipeline.chat.Skill`);
+        one with ``async start(host)`` also acts on its own (`babi.pipeline.announce.SkillHost`)."""
         if not callable(getattr(skill, "handle", None)):
             raise TypeError(f"skill {skill!r} has no async handle(text, intent) method")
         self.staged.skills.append(skill)
+        self.staged.owners[id(skill)] = self.name
 
     def add_transport(self, name: str, factory: Callable[..., Any]) -> None:
         self.staged.transports[name] = factory
@@ -122,8 +127,17 @@ class PluginManager:
         self.registry.commands.extend(staged.commands)
         self.registry.motions.extend(staged.motions)
         self.registry.skills.extend(staged.skills)
+        self.registry.owners.update(staged.owners)
         self.registry.transports.update(staged.transports)
         self.registry.chat_backends.update(staged.chat_backends)
+
+    def skill_failed(self, skill: Any, error: str) -> None:
+        """A skill that failed to start: its plugin shows the error in `babi status`."""
+        owner = self.registry.owners.get(id(skill))
+        for info in self.plugins:
+            if info.name == owner:
+                info.loaded = False
+                info.error = f"skill {getattr(skill, 'name', skill)} failed to start: {error}"
 
     def add_motions_to(self, library: MotionLibrary) -> None:
         for motion in self.registry.motions:

@@ -17,6 +17,7 @@ from typing import Protocol
 from babi.chat.backend import ChatBackend, ChatHistory
 from babi.errors import BabiError, MotionError
 from babi.intents import Intent
+from babi.pipeline.followup import FollowUp, FollowUps, SkillAnswer
 from babi.pipeline.intent import MotionPlayer
 from babi.pipeline.utterance import Replier, Utterance
 
@@ -24,11 +25,20 @@ log = logging.getLogger(__name__)
 
 
 class Skill(Protocol):
-    """Answers some chat before the chat backend does (time, jokes, ...); None: not mine."""
+    """Answers some chat before the chat backend does (time, jokes, ...); None: not mine.
+
+    `handle` may also return a `FollowUp`: its question is the reply, and the next
+    utterance is its answer (`babi.pipeline.followup`). Optional members, looked up by
+    name: ``claims(text, intent) -> bool`` takes an utterance that contains a command
+    phrase ("remind me to close the window") away from the command list (never a stop);
+    ``async start(host: SkillHost)`` / ``async stop()`` give a skill that acts on its own
+    (due reminders) a lifecycle and a way to speak (`babi.pipeline.announce`);
+    ``status() -> dict`` shows in `babi status`.
+    """
 
     name: str
 
-    async def handle(self, text: str, intent: Intent) -> str | None: ...
+    async def handle(self, text: str, intent: Intent) -> SkillAnswer: ...
 
 
 class Emotions(Protocol):
@@ -60,6 +70,7 @@ class ChatStage:
         emotions: Emotions | None = None,
         history_turns: int = 6,
         maxsize: int = 32,
+        followups: FollowUps | None = None,
     ) -> None:
         self.backend = backend
         self.replier = replier
@@ -67,13 +78,27 @@ class ChatStage:
         self.skills = list(skills)
         self.emotions: Emotions = emotions or NoEmotions()
         self.history = ChatHistory(max_turns=history_turns)
+        self.followups = followups or FollowUps()
         self.queue: asyncio.Queue[Utterance] = asyncio.Queue(maxsize=maxsize)
 
     async def submit(self, utterance: Utterance) -> None:
         """Wait for room: requests are refused at the pipeline's entry, not half way."""
         await self.queue.put(utterance)
 
-    async def answer(self, utterance: Utterance) -> str:
+    def claimed(self, text: str, intent: Intent) -> bool:
+        """A skill claims `text`, so a command phrase inside it is not an order."""
+        for skill in self.skills:
+            claims = getattr(skill, "claims", None)
+            if claims is None:
+                continue
+            try:
+                if claims(text, intent):
+                    return True
+            except Exception:
+                log.exception("skill %s failed to tell whether it claims %r", getattr(skill, "name", skill), text)
+        return False
+
+    async def answer(self, utterance: Utterance) -> str | FollowUp:
         assert utterance.intent is not None
         for skill in self.skills:
             try:
@@ -93,7 +118,7 @@ class ChatStage:
             if utterance.reply.done():
                 continue  # the requester gave up
             try:
-                text = await self.answer(utterance)
+                    answer = await self.answer(utterance)
             except asyncio.CancelledError:
                 raise
             except Exception as exc:
@@ -101,8 +126,21 @@ class ChatStage:
                 if not utterance.reply.done():
                     utterance.reply.set_exception(BabiError(f"chat failed: {exc}"))
                 continue
-            self.history.add(utterance.text, text)
-            await self._reply(utterance, text)
+            if isinstance(answer, FollowUp):
+                await self.reply_question(utterance, answer)
+                continue
+            self.history.add(utterance.text, answer)
+            await self._reply(utterance, answer)
+
+    async def reply_question(self, utterance: Utterance, followup: FollowUp) -> None:
+        """Ask `followup`'s question as the reply; the next utterance is its answer."""
+        assert utterance.intent is not None
+        if self.replier.overtaken(utterance):
+            self.replier.finish(utterance, followup.question, interrupted=True)
+            return
+        self.followups.ask(followup, utterance.intent.language)
+        emotion = followup.emotion or self.emotions.tag(followup.question)
+        self.replier.finish(utterance, followup.question, emotion=emotion, question=True)
 
     async def _reply(self, utterance: Utterance, text: str) -> None:
         if self.replier.overtaken(utterance):

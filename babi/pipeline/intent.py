@@ -18,6 +18,7 @@ from babi.errors import BabiError, BusyError, MotionError
 from babi.events import EventBus, IntentMatched, UtteranceHeard
 from babi.intents import Command, Intent
 from babi.motions import MotionLibrary
+from babi.pipeline.followup import CANCELLED, FollowUp, PendingQuestion, is_cancel
 from babi.pipeline.speech import SpeechStage
 from babi.pipeline.utterance import BODY_NOT_CONNECTED, BUSY, Replier, Utterance
 
@@ -66,6 +67,7 @@ class IntentStage:
         bus: EventBus,
         *,
         maxsize: int = 64,
+        answer_timeout_s: float = 30.0,
     ) -> None:
         self.matcher = matcher
         self.motions = motions
@@ -74,6 +76,7 @@ class IntentStage:
         self.chat = chat
         self.replier = replier
         self.bus = bus
+        self.answer_timeout_s = answer_timeout_s
         self.queue: asyncio.Queue[Utterance] = asyncio.Queue(maxsize=maxsize)
         self._stopping: set[asyncio.Task[None]] = set()
 
@@ -81,7 +84,10 @@ class IntentStage:
         """Take an utterance in; its `reply` future resolves with the answer."""
         loop = asyncio.get_running_loop()
         utterance = Utterance(text=text, source=source, t_received=loop.time(), reply=loop.create_future())
-        utterance.intent = intent = self.matcher.match(text)
+        intent = self.matcher.match(text)
+        if intent.command is not None and not intent.command.stop and self.chat.claimed(text, intent):
+            intent = Intent("chat", intent.text, language=intent.language)
+        utterance.intent = intent
         utterance.t_intent = loop.time()
         if intent.command is not None and intent.command.stop:
             self.bus.publish(UtteranceHeard(t=utterance.t_received, text=text, source=source))
@@ -98,8 +104,10 @@ class IntentStage:
         return utterance
 
     async def stop(self) -> None:
-        """Motors to ``00000+`` and speech cut at once; what was pending is not acted on."""
+        """Motors to ``00000+`` and speech cut at once; what was pending is not acted on,
+        and an open question is dropped."""
         self.replier.stop()
+        self.chat.followups.cancel()
         await asyncio.gather(self.body.stop_motion(), self.speech.interrupt())
 
     async def run(self) -> None:
@@ -119,6 +127,9 @@ class IntentStage:
         intent = utterance.intent
         assert intent is not None
         self._publish_intent(utterance)
+        pending = self.chat.followups.take()
+        if pending is not None and await self._answer(utterance, pending):
+            return
         command = intent.command
         if command is None:
             await self.chat.submit(utterance)
@@ -141,6 +152,31 @@ class IntentStage:
                 self.replier.finish(utterance, str(exc), command=command.name)
                 return
         self.replier.finish(utterance, reply, command=command.name, motion=motion)
+
+    async def _answer(self, utterance: Utterance, pending: PendingQuestion) -> bool:
+        """Give `utterance` to the open question; False: it was no answer to it."""
+        intent = utterance.intent
+        assert intent is not None
+        followup = pending.followup
+        if is_cancel(utterance.text, intent.language):
+            text = followup.cancelled.get(intent.language) or CANCELLED.get(intent.language) or CANCELLED["en"]
+            self.replier.finish(utterance, text)
+            return True
+        try:
+            async with asyncio.timeout(self.answer_timeout_s):
+                result = await followup.on_answer(utterance.text, intent)
+        except asyncio.CancelledError:
+            raise
+        except Exception as exc:
+            log.exception("the answer to %r failed", followup.question)
+            raise BabiError(f"the answer to {followup.question!r} failed: {exc}") from exc
+        if result is None:
+            return False
+        if isinstance(result, FollowUp):
+            await self.chat.reply_question(utterance, result)
+        else:
+            self.replier.finish(utterance, result, emotion=self.chat.emotions.tag(result))
+        return True
 
     async def _stop(self, utterance: Utterance) -> None:
         assert utterance.intent is not None and utterance.intent.command is not None

@@ -35,6 +35,8 @@ class Reply:
     spoken: bool = False
     interrupted: bool = False
     """A stop came after the utterance and before its answer: nothing was said or moved."""
+    question: bool = False
+    """The reply asks something: the next utterance is its answer (`babi.pipeline.followup`)."""
     t_received: float = 0.0
     t_intent: float = 0.0
     t_reply: float = 0.0
@@ -49,6 +51,7 @@ class Reply:
             "language": self.language,
             "spoken": self.spoken,
             "interrupted": self.interrupted,
+            "question": self.question,
             "timings_ms": {
                 "intent": round((self.t_intent - self.t_received) * 1000, 3),
                 "reply": round((self.t_reply - self.t_received) * 1000, 3),
@@ -96,6 +99,7 @@ class Replier:
         motion: str | None = None,
         emotion: str | None = None,
         interrupted: bool = False,
+        question: bool = False,
     ) -> Reply:
         loop = asyncio.get_running_loop()
         language = utterance.intent.language if utterance.intent is not None else None
@@ -109,6 +113,7 @@ class Replier:
             language=language,
             spoken=spoken,
             interrupted=interrupted,
+            question=question and not interrupted,
             t_received=utterance.t_received,
             t_intent=utterance.t_intent,
             t_reply=loop.time(),
