@@ -24,10 +24,11 @@ FAST = {
     "say": "daemon",
     "status": "daemon",
     "stop": "daemon",
+    "reminders": "reminders",
 }
 """Commands whose module is imported alone; any other command loads every module."""
 
-CLIENTS = ("say", "status", "stop")
+CLIENTS = ("say", "status", "stop", "reminders")
 """Commands that only ask the daemon: they log nothing, so they do not set logging up."""
 
 

@@ -118,6 +118,12 @@ def _status(args: argparse.Namespace) -> int:
     print(f"chat:   {reply['chat']['backend']}")
     if reply.get("face"):
         print(f"face:   {reply['face']['emotion']}{' (talking)' if reply['face']['speaking'] else ''}")
+    due = ((reply.get("skills") or {}).get("reminders") or {}).get("next")
+    if due:
+        from datetime import datetime
+
+        at = datetime.fromtimestamp(due["due"]).astimezone().strftime("%Y-%m-%d %H:%M")
+        print(f"next:   {due['kind']} {due['id']} at {at}: {due['text']}")
     voice = reply.get("voice") or {}
     print(f"voice:  {voice.get('input', 'none')}{' - ' + voice['error'] if voice.get('error') else ''}")
     for plugin in reply["plugins"]:

@@ -16,7 +16,6 @@ loop never waits on the disk. Several processes may use the file at once (the da
 
 from __future__ import annotations
 
-import asyncio
 import sqlite3
 import time
 from collections.abc import Callable, Iterator
@@ -265,6 +264,8 @@ class AsyncAgenda:
         self._executor.shutdown(wait=True)
 
     async def _run(self, fn: Callable[P, R], *args: P.args, **kwargs: P.kwargs) -> R:
+        import asyncio  # here, so that `babi reminders` does not pay for it
+
         loop = asyncio.get_running_loop()
         return await loop.run_in_executor(self._executor, lambda: fn(*args, **kwargs))
 
