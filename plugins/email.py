@@ -47,7 +47,7 @@ log = logging.getLogger(__name__)
 REQUEST = {
     "en": re.compile(
         r"^(?:please |babi |hey )*(?:send (?:an )?(?:e ?mail|message) to (?P<a>.+?)|(?:e ?mail|send) (?P<b>.+?)(?: an? e ?mail)?)"
-        r"(?: saying| that| to say| with| telling (?:her|him|them))\s+(?P<body>.+)$"
+        r"(?: saying(?: that)?| that| to say(?: that)?| with| telling (?:her|him|them)(?: that)?)\s+(?P<body>.+)$"
     ),
     "zh": re.compile(r"^(?:请|波比)*(?:给|向)(?P<a>.+?)发(?:一封|个|封)?(?:邮件|电邮|email)(?:说|告诉[她他]|内容是)[,:]?(?P<body>.+)$|^(?:请|波比)*发(?:一封|个|封)?(?:邮件|电邮)给(?P<b>.+?)(?:说|告诉[她他]|内容是)[,:]?(?P<body2>.+)$"),
 }
