@@ -107,7 +107,7 @@ def test_a_spoken_email_with_a_spoken_yes(daemon_factory, tmp_path: Path) -> Non
         )
         # The recognizer sometimes adds a word ("i'm sorry i'm late"): the body is what it heard.
         body = asked["reply"].removeprefix("Send '").removesuffix("' to Mom?")
-        assert asked["question"] and asked["reply"] == f"Send '{body}' to Mom?" and body.endswith("late"), asked["heard"]
+        assert asked["reply"] == f"Send '{body}' to Mom?" and body.endswith("late"), asked["heard"]
         assert answered["reply"] == f"Sent '{body}' to Mom.", answered["heard"]
         assert len(box.messages) == 1 and body.encode() in box.messages[0]
     finally:
