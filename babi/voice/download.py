@@ -179,6 +179,11 @@ def download_official(
         entry = _official_entry(client, list_url, spec.name)
         archive = Path(tmp) / f"{spec.name}.zip"
         size, md5 = _download(client, entry["url"], archive, progress=progress, desc=spec.name)
+        if spec.size and (size != spec.size or md5 != spec.md5):
+            raise ModelError(
+                f"{spec.name}.zip has size {size} and md5 {md5}; babi knows the official one as "
+                f"size {spec.size}, md5 {spec.md5}"
+            )
         if size != int(entry["size"]):
             raise ModelError(f"{spec.name}.zip has size {size} bytes, the model list says {entry['size']}")
         if md5 != entry["md5"]:

@@ -54,6 +54,10 @@ class ModelSpec:
     maven: MavenArtifact | None = None
     blob_hashes: dict[str, str] = field(default_factory=dict)
     """git blob sha1 of key files (relative path -> hex), checked after a Maven fetch."""
+    md5: str = ""
+    size: int = 0
+    """The official zip's md5 and size as Alpha Cephei's model list gives them; when set,
+    a download must match them as well as the live list (which could be changed)."""
 
 
 # Maven's vosk-model-en 0.3.75 is an empty 1.4 KB package; 0.3.45 holds the real
@@ -70,7 +74,17 @@ KNOWN_MODELS: dict[str, ModelSpec] = {
             "ivector/final.ie": "93737bf720d6e9e3eed4d0e87431614e33f533b8",
         },
     ),
+    # The official small Chinese model (Alpha Cephei's list: lang "cn", 41.9 MiB). No copy
+    # of it reaches a machine without the official site (Maven Central and PyPI have none).
+    "cn": ModelSpec(
+        lang="cn",
+        name="vosk-model-small-cn-0.22",
+        md5="d1a8e82933dcc7632667c036b0bb3dbb",
+        size=43898754,
+    ),
 }
+LANGUAGE_MODELS = {"en": "en", "zh": "cn"}
+"""babi's language codes (``daemon.languages``) -> the model list's (Chinese is "cn" there)."""
 
 REQUIRED_PARTS = ("am/final.mdl", "conf/model.conf")
 
@@ -91,7 +105,7 @@ def models_dir() -> Path:
 
 def spec_for(lang: str) -> ModelSpec:
     try:
-        return KNOWN_MODELS[lang]
+        return KNOWN_MODELS[LANGUAGE_MODELS.get(lang, lang)]
     except KeyError:
         known = ", ".join(sorted(KNOWN_MODELS))
         raise ModelError(f"no vosk model known for language {lang!r} (known: {known})") from None
