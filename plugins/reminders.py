@@ -365,14 +365,13 @@ class Reminders:
     async def _on_cancel(self, text: str, language: str) -> SkillAnswer:
         normalized = normalize_text(text)
         kind = self._kind(normalized, language)
-        items = await self._agenda.pending(kind=kind, limit=1000)
         number = _ID.search(normalized)
         if number:
-            items = [i for i in items if i.id == int(number.group(1))]
+            found = await self._agenda.get(int(number.group(1)))
+            items = [found] if found and found.state == "pending" and kind in (None, found.kind) else []
         else:
-            words = self._filter_words(normalized, language)
-            if words:
-                items = [i for i in items if all(w in normalize_text(i.text) for w in words)] or []
+            words = tuple(self._filter_words(normalized, language))
+            items = await self._agenda.find(kind=kind, words=words, limit=1000)
         singular, plural = KIND_NAMES[language][kind]
         if not items:
             return _t(language, "no_match", kind=singular)

@@ -211,6 +211,19 @@ class Agenda:
             ).fetchall()
         return [_item(r) for r in rows]
 
+    def find(self, *, kind: str | None = None, words: tuple[str, ...] = (), limit: int = 1000) -> list[Item]:
+        """Pending items of `kind` whose text holds every one of `words` (case-folded)."""
+        query = "SELECT * FROM items WHERE state = 'pending'"
+        params: list[Any] = []
+        if kind is not None:
+            query += " AND kind = ?"
+            params.append(kind)
+        for word in words:
+            query += " AND instr(lower(text), ?) > 0"
+            params.append(word.casefold())
+        rows = self.db.execute(query + " ORDER BY due, id LIMIT ?", (*params, limit)).fetchall()
+        return [_item(r) for r in rows]
+
     def between(self, start: float, end: float, *, limit: int = 100) -> list[Item]:
         """Pending items due in [start, end): a day's schedule."""
         rows = self.db.execute(
@@ -286,6 +299,12 @@ class AsyncAgenda:
 
     async def pending(self, *, kind: str | None = None, limit: int = 1000) -> list[Item]:
         return await self._run(self.agenda.pending, kind=kind, limit=limit)
+
+    async def get(self, item_id: int) -> Item | None:
+        return await self._run(self.agenda.get, item_id)
+
+    async def find(self, *, kind: str | None = None, words: tuple[str, ...] = (), limit: int = 1000) -> list[Item]:
+        return await self._run(self.agenda.find, kind=kind, words=words, limit=limit)
 
     async def between(self, start: float, end: float, *, limit: int = 100) -> list[Item]:
         return await self._run(self.agenda.between, start, end, limit=limit)
