@@ -53,7 +53,13 @@ def fill(path: Path, n: int, seed: int = 14) -> None:
         for i in range(n):
             agenda.db.execute(
                 "INSERT INTO items (kind, text, due, language, created) VALUES (?, ?, ?, ?, ?)",
-                (rng.choice(kinds), f"task number {i}", now + rng.uniform(3600, 365 * 86400), rng.choice(("en", "zh")), now),
+                (
+                    rng.choice(kinds),
+                    f"task number {i}",
+                    now + rng.uniform(3600, 365 * 86400),
+                    rng.choice(("en", "zh")),
+                    now,
+                ),
             )
         agenda.db.execute("COMMIT")
 
@@ -81,7 +87,7 @@ async def latencies(state: Path, sock: Path, rounds: int) -> dict[str, list[floa
     await daemon.start()
     out: dict[str, list[float]] = {k: [] for k in UTTERANCES}
     try:
-        for kind, texts in UTTERANCES.items():  # warm-up
+        for texts in UTTERANCES.values():  # warm-up
             await daemon._on_say({"text": texts[0]})
         for r in tqdm(range(rounds), desc="rounds", unit="round"):
             for kind, texts in UTTERANCES.items():

@@ -49,9 +49,14 @@ REQUEST = {
         r"^(?:please |babi |hey )*(?:send (?:an )?(?:e ?mail|message) to (?P<a>.+?)|(?:e ?mail|send) (?P<b>.+?)(?: an? e ?mail)?)"
         r"(?: saying(?: that)?| that| to say(?: that)?| with| telling (?:her|him|them)(?: that)?)\s+(?P<body>.+)$"
     ),
-    "zh": re.compile(r"^(?:请|波比)*(?:给|向)(?P<a>.+?)发(?:一封|个|封)?(?:邮件|电邮|email)(?:说|告诉[她他]|内容是)[,:]?(?P<body>.+)$|^(?:请|波比)*发(?:一封|个|封)?(?:邮件|电邮)给(?P<b>.+?)(?:说|告诉[她他]|内容是)[,:]?(?P<body2>.+)$"),
+    "zh": re.compile(
+        r"^(?:请|波比)*(?:给|向)(?P<a>.+?)发(?:一封|个|封)?(?:邮件|电邮|email)(?:说|告诉[她他]|内容是)[,:]?(?P<body>.+)$|^(?:请|波比)*发(?:一封|个|封)?(?:邮件|电邮)给(?P<b>.+?)(?:说|告诉[她他]|内容是)[,:]?(?P<body2>.+)$"
+    ),
 }
-TRIGGER = {"en": re.compile(r"\b(?:e ?mail|send (?:an )?message)\b"), "zh": re.compile(r"发(?:一封|个|封)?(?:邮件|电邮)|邮件给")}
+TRIGGER = {
+    "en": re.compile(r"\b(?:e ?mail|send (?:an )?message)\b"),
+    "zh": re.compile(r"发(?:一封|个|封)?(?:邮件|电邮)|邮件给"),
+}
 YES = {
     "en": re.compile(r"^(?:yes|yeah|yep|yup|sure|ok|okay|please do|do it|send it|go ahead|correct|right)\b"),
     "zh": re.compile(r"^(?:是|是的|对|对的|好|好的|可以|行|发吧|发送|确定|嗯)"),
@@ -107,7 +112,18 @@ class EmailSettings:
     @classmethod
     def from_mapping(cls, table: dict[str, Any]) -> EmailSettings:
         where = "plugins.email"
-        known = {"from", "host", "port", "security", "username", "password_env", "password_file", "timeout_s", "confirm_timeout_s", "contacts"}
+        known = {
+            "from",
+            "host",
+            "port",
+            "security",
+            "username",
+            "password_env",
+            "password_file",
+            "timeout_s",
+            "confirm_timeout_s",
+            "contacts",
+        }
         unknown = set(table) - known
         if unknown:
             raise TypeError(f"{where}: unknown key(s) {', '.join(sorted(unknown))} (known: {', '.join(sorted(known))})")
@@ -132,6 +148,7 @@ class EmailSettings:
         if not isinstance(raw, dict):
             raise TypeError(f"{where}.contacts must be a table of name = address")
         for name, entry in raw.items():
+            aliases: tuple[str, ...]
             if isinstance(entry, str):
                 address, aliases = entry, ()
             elif isinstance(entry, dict) and isinstance(entry.get("address"), str):
@@ -210,7 +227,7 @@ async def send_email(settings: EmailSettings, to: Contact, body: str) -> None:
             username=settings.username or None,
             password=password if settings.username else None,
             use_tls=settings.security == "tls",
-            start_tls=True if settings.security == "starttls" else False,
+            start_tls=settings.security == "starttls",
             timeout=settings.timeout_s,
         )
     except aiosmtplib.SMTPException as exc:

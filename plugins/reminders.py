@@ -47,18 +47,41 @@ log = logging.getLogger(__name__)
 
 ACTIONS: dict[str, list[tuple[str, re.Pattern[str]]]] = {
     "en": [
-        ("cancel", re.compile(r"^(?:please |babi )*(?:cancel|delete|remove|turn off|clear)\b.*\b(?:reminders?|timers?|alarms?|appointments?|events?|schedule)\b")),
-        ("list", re.compile(r"\b(?:what|which|list|show|read|tell me)\b.*\b(?:reminders|timers|alarms)\b|\b(?:any|my) (?:reminders|timers|alarms)\b")),
+        (
+            "cancel",
+            re.compile(
+                r"^(?:please |babi )*(?:cancel|delete|remove|turn off|clear)\b.*\b(?:reminders?|timers?|alarms?|appointments?|events?|schedule)\b"
+            ),
+        ),
+        (
+            "list",
+            re.compile(
+                r"\b(?:what|which|list|show|read|tell me)\b.*\b(?:reminders|timers|alarms)\b|\b(?:any|my) (?:reminders|timers|alarms)\b"
+            ),
+        ),
         ("event", re.compile(r"^(?:please |babi )*(?:add|put|schedule|note)\b")),
-        ("schedule", re.compile(r"\bwhat(?:'s| is| do i have)? on my (?:schedule|agenda|calendar)\b|\bmy (?:schedule|agenda|calendar)\b|\bwhat do i have (?:on|today|tomorrow|this)\b")),
+        (
+            "schedule",
+            re.compile(
+                r"\bwhat(?:'s| is| do i have)? on my (?:schedule|agenda|calendar)\b|\bmy (?:schedule|agenda|calendar)\b|\bwhat do i have (?:on|today|tomorrow|this)\b"
+            ),
+        ),
         ("timer", re.compile(r"\btimer\b|\bcount ?down\b")),
         ("alarm", re.compile(r"\bwake me\b|\balarm\b")),
         ("reminder", re.compile(r"\bremind me\b")),
     ],
     "zh": [
         ("cancel", re.compile(r"^(?:请|波比)*(?:取消|删除|删掉|关掉|关闭|去掉).*(?:提醒|计时|定时|闹钟|日程|安排)")),
-        ("list", re.compile(r"(?:哪些|什么|几个|多少|查看|看看|列出).*(?:提醒|计时器|定时器|闹钟)|(?:提醒|计时器|定时器|闹钟)(?:列表|有哪些|有几个)")),
-        ("event", re.compile(r"^(?:请|波比)*(?:添加|加上|加入|记下|记一下|安排一下)|(?:日程|日历)(?:里|上|中)?(?:加|添|记)")),
+        (
+            "list",
+            re.compile(
+                r"(?:哪些|什么|几个|多少|查看|看看|列出).*(?:提醒|计时器|定时器|闹钟)|(?:提醒|计时器|定时器|闹钟)(?:列表|有哪些|有几个)"
+            ),
+        ),
+        (
+            "event",
+            re.compile(r"^(?:请|波比)*(?:添加|加上|加入|记下|记一下|安排一下)|(?:日程|日历)(?:里|上|中)?(?:加|添|记)"),
+        ),
         ("schedule", re.compile(r"(?:什么|啥|哪些)安排|日程|行程|日历")),
         ("timer", re.compile(r"计时|定时|倒计时")),
         ("alarm", re.compile(r"叫醒我|闹钟|叫我起床")),
@@ -72,15 +95,25 @@ _TASK_NOISE = {
         r"^(?:(?:please|babi|hey|ok|okay)\s+)*(?:remind me|add|put|schedule|note|set an? alarm|wake me up|wake me)"
         r"(?:\s+(?:to|that|about|of|for))?\s+|\s+(?:to|on|in|into) my (?:schedule|agenda|calendar)\b|\s+please$|^(?:to|that|about|of)\s+"
     ),
-    "zh": re.compile(r"^(?:请|波比)*|提醒我|(?:添加|加上|加入|记下|记一下|安排一下)(?:日程|日历)?|(?:在|往)?(?:日程|日历)(?:里|上|中)?(?:加上|添加|记下)?|[要去]$|^[要去在]|[吧哦啊呀。!?,]+$"),
+    "zh": re.compile(
+        r"^(?:请|波比)*|提醒我|(?:添加|加上|加入|记下|记一下|安排一下)(?:日程|日历)?|(?:在|往)?(?:日程|日历)(?:里|上|中)?(?:加上|添加|记下)?|[要去]$|^[要去在]|[吧哦啊呀。!?,]+$"
+    ),
 }
 _ALL = {"en": re.compile(r"\ball\b|\bevery\b"), "zh": re.compile(r"所有|全部")}
 _ID = re.compile(r"\b(\d+)\b")
 _KIND_WORDS = {
-    "en": [("timer", r"\btimers?\b"), ("alarm", r"\balarms?\b"), ("event", r"\b(?:appointments?|events?|schedule)\b"), ("reminder", r"\breminders?\b")],
+    "en": [
+        ("timer", r"\btimers?\b"),
+        ("alarm", r"\balarms?\b"),
+        ("event", r"\b(?:appointments?|events?|schedule)\b"),
+        ("reminder", r"\breminders?\b"),
+    ],
     "zh": [("timer", r"计时|定时"), ("alarm", r"闹钟"), ("event", r"日程|安排"), ("reminder", r"提醒")],
 }
-_MORNING = {"en": re.compile(r"\b(?:am|a m|morning|tonight|pm|p m|evening|afternoon|noon|midnight)\b"), "zh": re.compile(r"早上|上午|凌晨|下午|晚上|中午|傍晚|夜里")}
+_MORNING = {
+    "en": re.compile(r"\b(?:am|a m|morning|tonight|pm|p m|evening|afternoon|noon|midnight)\b"),
+    "zh": re.compile(r"早上|上午|凌晨|下午|晚上|中午|傍晚|夜里"),
+}
 YES = {
     "en": re.compile(r"^(?:yes|yeah|yep|yup|sure|ok|okay|please do|do it|send it|go ahead|correct|right)\b"),
     "zh": re.compile(r"^(?:是|是的|对|对的|好|好的|可以|行|发吧|发送|确定|嗯)"),
@@ -149,8 +182,20 @@ TEXTS: dict[str, dict[str, str]] = {
     },
 }
 KIND_NAMES = {
-    "en": {"reminder": ("reminder", "reminders"), "timer": ("timer", "timers"), "alarm": ("alarm", "alarms"), "event": ("appointment", "appointments"), None: ("item", "reminders, timers or alarms")},
-    "zh": {"reminder": ("提醒", "提醒"), "timer": ("计时器", "计时器"), "alarm": ("闹钟", "闹钟"), "event": ("日程", "日程"), None: ("提醒", "提醒、计时器或闹钟")},
+    "en": {
+        "reminder": ("reminder", "reminders"),
+        "timer": ("timer", "timers"),
+        "alarm": ("alarm", "alarms"),
+        "event": ("appointment", "appointments"),
+        None: ("item", "reminders, timers or alarms"),
+    },
+    "zh": {
+        "reminder": ("提醒", "提醒"),
+        "timer": ("计时器", "计时器"),
+        "alarm": ("闹钟", "闹钟"),
+        "event": ("日程", "日程"),
+        None: ("提醒", "提醒、计时器或闹钟"),
+    },
 }
 SPOKEN_ITEMS = 5
 
@@ -273,7 +318,7 @@ class Reminders:
             day = say.day(moment, now, language)
             midnight = moment.replace(hour=0, minute=0, second=0, microsecond=0)
 
-            async def hour(answer: str, lang: str) -> SkillAnswer:
+            async def hour(answer: str, intent: Intent) -> SkillAnswer:
                 at = self._moment(answer, language, midnight, prefer="day")
                 if at is None or at.at is None or not at.has_time_of_day:
                     return _t(language, "unclear")
@@ -286,9 +331,11 @@ class Reminders:
         if not retry:
             return _t(language, "unclear")
 
-        async def answer(reply: str, lang: str) -> SkillAnswer:
+        async def answer(reply: str, intent: Intent) -> SkillAnswer:
             now = self._now()
-            return await self._at(kind, task, self._moment(reply, language, now, prefer="day"), language, now, retry=False)
+            return await self._at(
+                kind, task, self._moment(reply, language, now, prefer="day"), language, now, retry=False
+            )
 
         return self._ask(question, language, answer)
 
@@ -310,7 +357,7 @@ class Reminders:
         span = self._length(text, language, now)
         if span is None:
 
-            async def answer(reply: str, lang: str) -> SkillAnswer:
+            async def answer(reply: str, intent: Intent) -> SkillAnswer:
                 again = self._length(reply, language, self._now())
                 return await self._timer(again, language) if again else _t(language, "unclear")
 
@@ -330,7 +377,7 @@ class Reminders:
         found = self._moment(text, language, now, prefer="morning")
         if found is None or found.at is None or not found.has_time_of_day:
 
-            async def answer(reply: str, lang: str) -> SkillAnswer:
+            async def answer(reply: str, intent: Intent) -> SkillAnswer:
                 again = self._moment(reply, language, self._now(), prefer="morning")
                 if again is None or again.at is None or not again.has_time_of_day:
                     return _t(language, "unclear")
@@ -345,7 +392,13 @@ class Reminders:
         singular, plural = KIND_NAMES[language][kind]
         if not items:
             return _t(language, "none", kinds=plural)
-        return _t(language, "list", n=len(items), kinds=singular if len(items) == 1 else plural, items=self._spoken(items, language))
+        return _t(
+            language,
+            "list",
+            n=len(items),
+            kinds=singular if len(items) == 1 else plural,
+            items=self._spoken(items, language),
+        )
 
     async def _on_schedule(self, text: str, language: str) -> SkillAnswer:
         now = self._now()
@@ -384,7 +437,7 @@ class Reminders:
                 return _t(language, "cancelled", kind=KIND_NAMES[language][item.kind][0], what=item.text)
             return _t(language, "cancelled_n", n=len(items), kinds=plural)
 
-        async def confirm(answer: str, lang: str) -> SkillAnswer:
+        async def confirm(answer: str, intent: Intent) -> SkillAnswer:
             if not YES.get(language, YES["en"]).search(normalize_text(answer)):
                 return _t(language, "kept")
             for item in items:
@@ -470,7 +523,9 @@ class Reminders:
     def _changed(self) -> None:
         self._wake.set()
 
-    def _ask(self, question: str, language: str, on_answer: Callable[[str, Intent], Awaitable[SkillAnswer]]) -> FollowUp:
+    def _ask(
+        self, question: str, language: str, on_answer: Callable[[str, Intent], Awaitable[SkillAnswer]]
+    ) -> FollowUp:
         async def answer(text: str, intent: Intent) -> SkillAnswer:
             if self._action(normalize_text(text), intent.language) not in (None, "reminder", "timer", "alarm", "event"):
                 return None  # a new request, not an answer
@@ -535,9 +590,44 @@ class Reminders:
     @staticmethod
     def _filter_words(normalized: str, language: str) -> list[str]:
         if language == "zh":
-            rest = re.sub(r"^(?:请|波比)*(?:取消|删除|删掉|关掉|关闭|去掉)|的?(?:提醒|计时器|定时器|闹钟|日程|安排)|所有|全部|我的", "", normalized)
+            rest = re.sub(
+                r"^(?:请|波比)*(?:取消|删除|删掉|关掉|关闭|去掉)|的?(?:提醒|计时器|定时器|闹钟|日程|安排)|所有|全部|我的",
+                "",
+                normalized,
+            )
             return [rest] if rest else []
-        stop = {"cancel", "delete", "remove", "turn", "off", "clear", "the", "my", "a", "an", "to", "about", "for", "please", "babi", "all", "of", "reminder", "reminders", "timer", "timers", "alarm", "alarms", "appointment", "appointments", "event", "events", "schedule", "from", "on"}
+        stop = {
+            "cancel",
+            "delete",
+            "remove",
+            "turn",
+            "off",
+            "clear",
+            "the",
+            "my",
+            "a",
+            "an",
+            "to",
+            "about",
+            "for",
+            "please",
+            "babi",
+            "all",
+            "of",
+            "reminder",
+            "reminders",
+            "timer",
+            "timers",
+            "alarm",
+            "alarms",
+            "appointment",
+            "appointments",
+            "event",
+            "events",
+            "schedule",
+            "from",
+            "on",
+        }
         return [w for w in normalized.split() if w not in stop]
 
     def _what(self, item: Item, language: str) -> str:
@@ -553,7 +643,9 @@ class Reminders:
         for item in items[:SPOKEN_ITEMS]:
             moment = datetime.fromtimestamp(item.due, self.parser.tz)
             at = say.clock(moment, language) if clock_only else say.when(moment, now, language)
-            parts.append(f"{at} {self._what(item, language)}" if language == "zh" else f"{self._what(item, language)} {at}")
+            parts.append(
+                f"{at} {self._what(item, language)}" if language == "zh" else f"{self._what(item, language)} {at}"
+            )
         if len(items) > SPOKEN_ITEMS:
             parts.append(_t(language, "more", n=len(items) - SPOKEN_ITEMS))
         return (";" if language == "zh" else "; ").join(parts)

@@ -36,7 +36,9 @@ def test_the_reply_is_in_the_utterances_language() -> None:
     assert BOTH.match("open").reply == "Hello, I am BaBi."
 
 
-@pytest.mark.parametrize(("text", "language"), [("我能和你聊天吗!", "zh"), ("Can I chat with you?", "en"), ("？！", "en")])
+@pytest.mark.parametrize(
+    ("text", "language"), [("我能和你聊天吗!", "zh"), ("Can I chat with you?", "en"), ("？！", "en")]
+)
 def test_chat_carries_its_script_language(text: str, language: str) -> None:
     intent = BOTH.match(text)
     assert intent.kind == "chat" and intent.language == language

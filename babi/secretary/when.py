@@ -70,7 +70,7 @@ class _Duckling:
         with cls._lock:
             if cls._ready is None:
                 try:
-                    import duckling
+                    import duckling  # type: ignore[import-untyped]
                 except ImportError as exc:  # pragma: no cover - a dependency
                     raise BabiError(f"time parsing needs pyduckling-native-phihos: {exc}") from exc
                 duckling.init()
@@ -114,7 +114,7 @@ class TimeParser:
             # Duckling reads "10分钟后" as the ten minutes after the next one (10:01-10:11
             # at 10:00): the moment meant is the end minus one step of its grain.
             both = value.get("from") and value.get("to")
-            edge = value.get("to") if both else (value.get("from") or value.get("to") or {})
+            edge = (value.get("to") if both else (value.get("from") or value.get("to"))) or {}
             moment, grain = edge.get("value"), str(edge.get("grain", "minute"))
             if both and moment:
                 moment = _minus_one(moment, grain)

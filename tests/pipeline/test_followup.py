@@ -13,7 +13,7 @@ from babi.config import parse_config
 from babi.daemon import Daemon
 from babi.pipeline.followup import FollowUp, FollowUps, is_cancel
 
-PLUGIN = '''
+PLUGIN = """
 from babi.pipeline.followup import FollowUp
 
 
@@ -38,7 +38,7 @@ class Pizza:
 
 def setup(ctx):
     ctx.add_skill(Pizza())
-'''
+"""
 
 
 @pytest.fixture

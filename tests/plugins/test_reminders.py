@@ -81,7 +81,10 @@ def test_unreadable_and_past_times(daemon_factory) -> None:
     daemon = daemon_factory()
     asked = say(daemon, "remind me to feed the cat at blorp")
     assert asked["question"] and asked["reply"] == "When should I remind you to feed the cat at blorp?"
-    assert say(daemon, "tomorrow at 8 pm")["reply"] == "Okay, I will remind you to feed the cat at blorp tomorrow at 8:00 PM."
+    assert (
+        say(daemon, "tomorrow at 8 pm")["reply"]
+        == "Okay, I will remind you to feed the cat at blorp tomorrow at 8:00 PM."
+    )
     day_only = say(daemon, "remind me to water the plants tomorrow")
     assert day_only["question"] and day_only["reply"] == "At what time tomorrow?"
     assert say(daemon, "at 9 am")["reply"] == "Okay, I will remind you to water the plants tomorrow at 9:00 AM."
@@ -89,7 +92,10 @@ def test_unreadable_and_past_times(daemon_factory) -> None:
     assert say(daemon, "提醒我昨天下午5点喂猫")["reply"] == "那个时间已经过去了。"
     asked = say(daemon, "set a timer")
     assert asked["reply"] == "For how long?"
-    assert say(daemon, "blorp")["reply"] == "Sorry, I still could not tell the time. Please try again, for example: at 5 pm."
+    assert (
+        say(daemon, "blorp")["reply"]
+        == "Sorry, I still could not tell the time. Please try again, for example: at 5 pm."
+    )
     assert len(agenda_items(daemon)) == 2
 
 

@@ -42,7 +42,11 @@ def test_add_claim_cancel_and_queries(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize(
     ("kind", "text", "message"),
-    [("nap", "x", "unknown agenda kind 'nap'"), ("reminder", "  ", "needs a text"), ("reminder", "x" * 501, "at most 500")],
+    [
+        ("nap", "x", "unknown agenda kind 'nap'"),
+        ("reminder", "  ", "needs a text"),
+        ("reminder", "x" * 501, "at most 500"),
+    ],
 )
 def test_bad_items_are_refused_and_nothing_is_stored(tmp_path: Path, kind: str, text: str, message: str) -> None:
     with Agenda(tmp_path / "a.sqlite3") as agenda:

@@ -36,13 +36,16 @@ def test_zh_is_the_official_small_chinese_model() -> None:
         with pytest.raises(ModelError, match="babi model download zh"):
             model.resolve_model_path(None, "zh")
 
+
 async def test_a_zip_that_is_not_the_official_one_is_refused_even_if_the_list_agrees(
     server: Server, tmp_path: Path
 ) -> None:
     archive = zip_bytes(f"{CN.name}/", FILES)
     list_url = publish(server, archive, md5=hashlib.md5(archive).hexdigest(), size=len(archive))
     with pytest.raises(ModelError, match="babi knows the official one as size 43898754, md5 d1a8e829"):
-        await asyncio.to_thread(download.download, "cn", source="official", root=tmp_path, list_url=list_url, progress=False)
+        await asyncio.to_thread(
+            download.download, "cn", source="official", root=tmp_path, list_url=list_url, progress=False
+        )
     assert not (tmp_path / CN.name).exists()
     assert f"/models/{CN.name}.zip" in server.hits
 

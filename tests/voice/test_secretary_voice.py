@@ -103,7 +103,8 @@ def test_a_spoken_email_with_a_spoken_yes(daemon_factory, tmp_path: Path) -> Non
         )
         # vosk-small hears espeak's "mom" as "some i'm"; "my mother" it hears.
         asked, answered = listen(
-            daemon, spoken(tmp_path / "mail.wav", "send an email to my mother saying that i am late", "yes", pause_s=1.5)
+            daemon,
+            spoken(tmp_path / "mail.wav", "send an email to my mother saying that i am late", "yes", pause_s=1.5),
         )
         # The recognizer sometimes adds a word ("i'm sorry i'm late"): the body is what it heard.
         body = asked["reply"].removeprefix("Send '").removesuffix("' to Mom?")
@@ -112,5 +113,3 @@ def test_a_spoken_email_with_a_spoken_yes(daemon_factory, tmp_path: Path) -> Non
         assert len(box.messages) == 1 and body.encode() in box.messages[0]
     finally:
         controller.stop()
-
-
