@@ -49,7 +49,7 @@ def test_every_default_key_is_documented_in_config_toml() -> None:
     [
         ('[daemon]\nlangauge = "en"\n', r"x.toml:2: daemon.langauge: unknown key"),
         ('[daemon]\nlanguages = ["fr"]\n', r"x.toml:2: daemon.languages.0: must be one of 'en', 'zh', got 'fr'"),
-        ('[daemon]\nlanguages = []\n', r"x.toml:2: daemon.languages"),
+        ("[daemon]\nlanguages = []\n", r"x.toml:2: daemon.languages"),
         ('[daemon]\nlanguages = ["en", "en"]\n', r"x.toml:2: daemon.languages: lists a language twice"),
         ('\n\n[transport.serial]\nbaudrate = "fast"\n', r"x.toml:4: transport.serial.baudrate: must be a whole number"),
         ("[motion]\nkeepalive_s = -1\n", r"x.toml:2: motion.keepalive_s: must be >= 0"),

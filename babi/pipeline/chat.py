@@ -118,7 +118,7 @@ class ChatStage:
             if utterance.reply.done():
                 continue  # the requester gave up
             try:
-                    answer = await self.answer(utterance)
+                answer = await self.answer(utterance)
             except asyncio.CancelledError:
                 raise
             except Exception as exc:

@@ -51,7 +51,9 @@ class SpeechStage:
             text, language = await self.queue.get()
             self.speaking = text
             self.bus.publish(SpeakingStarted(t=loop.time(), text=text))
-            self._current = current = asyncio.create_task(self.speaker.speak(text, language=language), name="babi-speak")
+            self._current = current = asyncio.create_task(
+                self.speaker.speak(text, language=language), name="babi-speak"
+            )
             interrupted = False
             try:
                 await asyncio.wait({current})
