@@ -30,9 +30,13 @@ class Reply:
     command: str | None = None
     motion: str | None = None
     emotion: str | None = None
+    language: str | None = None
+    """The utterance's language, which the reply is in and spoken in."""
     spoken: bool = False
     interrupted: bool = False
     """A stop came after the utterance and before its answer: nothing was said or moved."""
+    question: bool = False
+    """The reply asks something: the next utterance is its answer (`babi.pipeline.followup`)."""
     t_received: float = 0.0
     t_intent: float = 0.0
     t_reply: float = 0.0
@@ -44,8 +48,10 @@ class Reply:
             "command": self.command,
             "motion": self.motion,
             "emotion": self.emotion,
+            "language": self.language,
             "spoken": self.spoken,
             "interrupted": self.interrupted,
+            "question": self.question,
             "timings_ms": {
                 "intent": round((self.t_intent - self.t_received) * 1000, 3),
                 "reply": round((self.t_reply - self.t_received) * 1000, 3),
@@ -93,17 +99,21 @@ class Replier:
         motion: str | None = None,
         emotion: str | None = None,
         interrupted: bool = False,
+        question: bool = False,
     ) -> Reply:
         loop = asyncio.get_running_loop()
-        spoken = False if interrupted else self.speech.say(text)
+        language = utterance.intent.language if utterance.intent is not None else None
+        spoken = False if interrupted else self.speech.say(text, language=language)
         reply = Reply(
             text=text,
             intent="command" if command else "chat",
             command=command,
             motion=None if interrupted else motion,
             emotion=None if interrupted else emotion,
+            language=language,
             spoken=spoken,
             interrupted=interrupted,
+            question=question and not interrupted,
             t_received=utterance.t_received,
             t_intent=utterance.t_intent,
             t_reply=loop.time(),
