@@ -115,7 +115,9 @@ def test_a_spoken_stop_does_not_wait_for_the_chat_answer_before_it(emulator, dae
     by_command = {r["extra"]["command"]: r for r in records}
     assert {"dance", "stop"} <= set(by_command), [r["text"] for r in records]
     stop = by_command["stop"]
-    assert stop["extra"]["timings_ms"]["intent"] < 500, stop["extra"]["timings_ms"]
+    timings = stop["extra"]["timings_ms"]
+    # Heard -> acted on: nothing waited for the chat answer (it used to take the server's 5 s).
+    assert timings["intent"] - timings["final_text"] < 100, timings
     frames = emulator.frames()
     first_stop_after_dance = next(
         f
