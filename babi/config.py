@@ -532,6 +532,88 @@ class VoiceConfig(Section):
         return CleanupConfig(noise_suppression=self.noise_suppression, auto_gain_dbfs=self.auto_gain_dbfs)
 
 
+# --- other front doors -----------------------------------------------------------------
+
+
+class MqttConfig(Section):
+    """The ``[mqtt]`` table: BaBi on a broker, as a Home Assistant device (`babi.mqtt`)."""
+
+    prefix: ClassVar[str] = "mqtt"
+
+    enabled: bool = False
+    host: StrictStr = "localhost"
+    port: Annotated[int, Field(ge=1, le=65535)] = 1883
+    username: StrictStr = ""
+    password_env: StrictStr = ""
+    """NAME of the environment variable that holds the password (e.g. BABI_MQTT_PASSWORD)."""
+    password_file: StrictStr = ""
+    """A file whose first line is the password; must be mode 0600 (or 0400)."""
+    tls: bool = False
+    tls_ca_file: StrictStr = ""
+    """CA bundle that signed the broker's certificate; empty: the system's CAs."""
+    tls_cert_file: StrictStr = ""
+    """Client certificate, for brokers that require one (with tls_key_file)."""
+    tls_key_file: StrictStr = ""
+    tls_insecure: bool = False
+    """Do not check the broker's certificate or host name (a test broker only)."""
+    node_id: StrictStr = ""
+    """Names this robot on the broker (topics babi/<node_id>/..., HA unique ids); empty:
+    the host name. Several robots on one broker need different node ids."""
+    topic_prefix: StrictStr = "babi"
+    discovery: bool = True
+    discovery_prefix: StrictStr = "homeassistant"
+    keepalive_s: Annotated[int, Field(ge=5, le=3600)] = 30
+    backoff_initial_s: Annotated[float, Field(gt=0, le=3600, allow_inf_nan=False)] = 1.0
+    backoff_max_s: Seconds = 60.0
+    stop_on_disconnect: bool = True
+    """When the broker goes away while a motion started over MQTT plays, stop it: whoever
+    started it can no longer stop it."""
+
+    @field_validator("password_env")
+    @classmethod
+    def _names_a_variable(cls, value: str) -> str:
+        if value and not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", value):
+            raise ValueError(
+                "must be the NAME of an environment variable (e.g. BABI_MQTT_PASSWORD), never the password itself"
+            )
+        return value
+
+    @field_validator("node_id")
+    @classmethod
+    def _is_an_id(cls, value: str) -> str:
+        if value and not re.fullmatch(r"[A-Za-z0-9_-]+", value):
+            raise ValueError(f"may hold only letters, digits, _ and - (it is part of topics and ids), got {value!r}")
+        return value
+
+    @field_validator("topic_prefix", "discovery_prefix")
+    @classmethod
+    def _is_a_topic(cls, value: str) -> str:
+        if not value or any(c in value for c in "+#\x00") or value.startswith("/") or value.endswith("/"):
+            raise ValueError(f"must be a topic without wildcards or a leading/trailing '/', got {value!r}")
+        return value
+
+    @model_validator(mode="after")
+    def _settings_agree(self) -> MqttConfig:
+        if self.password_env and self.password_file:
+            raise RuleError("password_file", "is set and so is mqtt.password_env; choose one")
+        if self.tls_cert_file and not self.tls_key_file:
+            raise RuleError("tls_cert_file", "needs mqtt.tls_key_file (the client certificate's key) too")
+        if self.tls_key_file and not self.tls_cert_file:
+            raise RuleError("tls_key_file", "needs mqtt.tls_cert_file (the client certificate) too")
+        if self.backoff_max_s < self.backoff_initial_s:
+            raise RuleError("backoff_max_s", f"must be >= mqtt.backoff_initial_s ({self.backoff_initial_s:g})")
+        return self
+
+    @property
+    def node(self) -> str:
+        """The node id in use: the configured one, else the host name made topic-safe."""
+        if self.node_id:
+            return self.node_id
+        import socket
+
+        return re.sub(r"[^a-z0-9_-]+", "_", socket.gethostname().split(".")[0].lower()).strip("_") or "babi"
+
+
 # --- the whole file ---------------------------------------------------------------------
 
 
@@ -549,6 +631,7 @@ class Config(Section):
     plugins: dict[str, dict[str, Any]] = Field(default_factory=dict)
     """plugins.NAME = { ... }: free-form settings handed to that plugin."""
     voice: VoiceConfig = VoiceConfig()
+    mqtt: MqttConfig = MqttConfig()
 
     _source: str = PrivateAttr(default="<defaults>")
     _base_dir: Path = PrivateAttr(default_factory=Path.cwd)

@@ -42,6 +42,7 @@ from babi.tasks import TaskSupervisor
 from babi.transport import Transport
 
 if TYPE_CHECKING:
+    from babi.mqtt.bridge import MqttBridge
     from babi.voice.input import VoiceInput
 
 log = logging.getLogger(__name__)
@@ -82,6 +83,7 @@ class Daemon:
         self.control: ControlServer | None = None
         self.face: FaceStage | None = None
         self.voice: VoiceInput | None = None
+        self.mqtt: MqttBridge | None = None
         self.command_phrases: list[str] = []
         self.announcer: Announcer | None = None
         self.followups = FollowUps(on_timeout_text=self._announce_soon)
@@ -166,6 +168,8 @@ class Daemon:
 
         self.control = ControlServer(self.socket_path, self.handlers(), group=config.daemon.socket_group)
         await self.control.start()
+        if config.mqtt.enabled:
+            self._start_mqtt(matcher)
         await self.notifier.ready(status=f"listening on {self.socket_path}")
         log.info(
             "babi %s ready: socket %s, body %s, speech %s, chat %s",
@@ -213,7 +217,35 @@ class Daemon:
             "status": self._on_status,
             "motion": self._on_motion,
             "listen": self._on_listen,
+            "face": self._on_face,
         }
+
+    def _start_mqtt(self, matcher: MultilingualMatcher) -> None:
+        """The broker as one more front door, to the same handlers as the socket."""
+        from babi.mqtt.bridge import MqttBridge, command_buttons
+        from babi.mqtt.config import read_password, tls_context
+        from babi.mqtt.discovery import DeviceInfo, Topics
+
+        assert self.body is not None
+        config = self.config.mqtt
+        device = DeviceInfo(
+            Topics(config.topic_prefix, config.node),
+            __version__,
+            motions=sorted(self.body.motions),
+            commands=command_buttons(matcher, self.config.daemon.language),
+            emotions=sorted(self.face.designs) if self.face else (),
+        )
+        self.mqtt = MqttBridge(
+            config,
+            self.handlers(),
+            self.bus,
+            device,
+            password=read_password(config, base_dir=self.config.base_dir),
+            tls=tls_context(config, base_dir=self.config.base_dir),
+        )
+        self.mqtt.start()
+        self._closers.append(self.mqtt.stop)
+        self.tasks.spawn(self.mqtt.run(), "mqtt")
 
     def _motions(self) -> MotionLibrary:
         """Built-in motions < plugins' < config's files (< designed emotions, added by the face)."""
@@ -377,6 +409,13 @@ class Daemon:
         await self.body.play_motion(motion.name)
         return {"motion": motion.name, "duration_ms": motion.duration_ms}
 
+    async def _on_face(self, request: dict[str, Any]) -> dict[str, Any]:
+        emotion = require_str(request, "emotion", max_len=200)
+        if self.face is None:
+            raise BabiError("the face is off (face.enabled = false)")
+        await self.face.show(emotion)
+        return {"emotion": emotion}
+
     async def _on_status(self, request: dict[str, Any]) -> dict[str, Any]:
         assert self.body is not None and self.speech is not None and self.intents is not None
         return {
@@ -395,6 +434,7 @@ class Daemon:
             "plugins": self.plugins.status(),
             "skills": self._skill_status(),
             "followup": self.followups.status(),
+            "mqtt": self.mqtt.status() if self.mqtt else None,
             "motions": sorted(self.body.motions),
         }
 

@@ -148,6 +148,15 @@ class FaceStage:
             )
             await asyncio.to_thread(self._render)
 
+    async def show(self, emotion: str) -> None:
+        """Show a designed emotion now, until an answer carries another one (the face
+        select in Home Assistant, a ``face`` request on the control socket)."""
+        if emotion not in self.designs:
+            raise BabiError(f"no designed face {emotion!r} (known: {', '.join(sorted(self.designs))})")
+        self.emotion = emotion
+        self.bus.publish(FaceChanged(t=asyncio.get_running_loop().time(), emotion=emotion, speaking=self.speaking))
+        await asyncio.to_thread(self._render)
+
     def svg(self) -> str:
         design = self.designs[self.emotion]
         return design.talking_svg() if self.speaking else design.face_svg("a")
