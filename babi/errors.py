@@ -75,3 +75,7 @@ class SpeechError(BabiError):
 
 class BusyError(BabiError):
     """A bounded queue is full: the request is refused at the entry instead of waiting without end."""
+
+
+class ServiceError(BabiError):
+    """A remote voice service (Wyoming ASR, TTS, wake word) is unreachable, too slow or answered wrongly."""

@@ -1,0 +1,186 @@
+"""A remote recognizer with the local one behind it: the voice never goes deaf.
+
+The rules are the chat fallback's (`babi.chat.fallback`): the remote service gets
+``timeout_s`` per step; on any failure the local vosk recognizer answers at once, one
+WARNING says so, and the service is not tried again for ``retry_s`` (so a dead server does
+not cost every utterance a timeout); then the next utterance probes it, and one line says
+when it is back.
+
+A failure mid-utterance loses nothing: the utterance's audio so far is kept, and replayed
+into the local recognizer, which decodes faster than real time; the person is answered a
+few tens of milliseconds later than usual, not asked to repeat.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+from types import TracebackType
+from typing import Protocol, Self
+
+from babi.errors import ServiceError
+from babi.voice.asr import AsrMode, Hypothesis
+
+log = logging.getLogger(__name__)
+
+
+class StreamingRecognizer(Protocol):
+    """What the voice front end needs of a recognizer (`babi.voice.asr.Recognizer` is one)."""
+
+    async def __aenter__(self) -> Self: ...
+
+    async def __aexit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None: ...
+
+    async def begin(self) -> None: ...
+
+    async def accept(self, pcm: bytes) -> str: ...
+
+    async def finish(self) -> Hypothesis: ...
+
+    async def reset(self) -> None: ...
+
+    @property
+    def partial_mode(self) -> AsrMode: ...
+
+
+class RemoteRecognizer(StreamingRecognizer, Protocol):
+    uri: str
+
+    async def refresh(self) -> None:
+        """Ask the service what it is; `ServiceError` if it cannot be reached."""
+
+
+class FallbackRecognizer:
+    """`primary` (a remote service) with `fallback` (local vosk) behind it."""
+
+    def __init__(self, primary: RemoteRecognizer, fallback: StreamingRecognizer, *, retry_s: float = 15.0) -> None:
+        self.primary = primary
+        self.fallback = fallback
+        self.retry_s = retry_s
+        self.failing = False
+        self.failures = 0
+        self.fallbacks = 0
+        """Utterances the local recognizer answered."""
+        self.last_error: str | None = None
+        self._retry_at = 0.0
+        self._active: StreamingRecognizer = fallback
+        self._audio: list[bytes] = []
+        self._probe_describe = False
+
+    async def __aenter__(self) -> Self:
+        await self.fallback.__aenter__()
+        try:
+            await self.primary.refresh()
+        except ServiceError as exc:
+            self._failed(exc)
+            self._probe_describe = True
+        return self
+
+    async def __aexit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        try:
+            await self.primary.__aexit__(exc_type, exc, tb)
+        finally:
+            await self.fallback.__aexit__(exc_type, exc, tb)
+
+    @property
+    def partial_mode(self) -> AsrMode:
+        return self._active.partial_mode
+
+    @property
+    def using_primary(self) -> bool:
+        return self._active is self.primary
+
+    async def begin(self) -> None:
+        self._audio = []
+        loop = asyncio.get_running_loop()
+        if not self.failing or loop.time() >= self._retry_at:
+            try:
+                if self._probe_describe:
+                    await self.primary.refresh()
+                    self._probe_describe = False
+                await self.primary.begin()
+                self._active = self.primary
+                return
+            except ServiceError as exc:
+                self._failed(exc)
+        self._active = self.fallback
+        self.fallbacks += 1
+        await self.fallback.begin()
+
+    async def accept(self, pcm: bytes) -> str:
+        self._audio.append(pcm)
+        if self._active is self.primary:
+            try:
+                return await self.primary.accept(pcm)
+            except ServiceError as exc:
+                return await self._take_over(exc)
+        return await self.fallback.accept(pcm)
+
+    async def finish(self) -> Hypothesis:
+        if self._active is self.primary:
+            try:
+                hypothesis = await self.primary.finish()
+            except ServiceError as exc:
+                await self._take_over(exc)
+            else:
+                self._recovered()
+                self._audio = []
+                return hypothesis
+        self._audio = []
+        return await self.fallback.finish()
+
+    async def reset(self) -> None:
+        self._audio = []
+        if self._active is self.primary:
+            try:
+                await self.primary.reset()
+            except ServiceError as exc:
+                self._failed(exc)
+            return
+        await self.fallback.reset()
+
+    async def _take_over(self, exc: ServiceError) -> str:
+        """The service failed mid-utterance: the local recognizer hears it all again."""
+        self._failed(exc)
+        await self.primary.reset()
+        self._active = self.fallback
+        self.fallbacks += 1
+        await self.fallback.begin()
+        partial = ""
+        for pcm in self._audio:
+            partial = await self.fallback.accept(pcm)
+        return partial
+
+    def _failed(self, exc: ServiceError) -> None:
+        self.failures += 1
+        self.last_error = str(exc)
+        self._retry_at = asyncio.get_running_loop().time() + self.retry_s
+        if not self.failing:
+            self.failing = True
+            log.warning("%s; the local recognizer answers until it is back (retry every %g s)", exc, self.retry_s)
+        else:
+            log.debug("still failing: %s", exc)
+
+    def _recovered(self) -> None:
+        if self.failing:
+            log.warning(
+                "Wyoming ASR %s is back after %d failure(s); the local recognizer answered %d utterance(s)",
+                getattr(self.primary, "uri", "?"),
+                self.failures,
+                self.fallbacks,
+            )
+            self.failing = False
+            self.failures = 0
+
+    def status(self) -> dict[str, object]:
+        return {
+            "backend": "wyoming",
+            "uri": getattr(self.primary, "uri", None),
+            "failing": self.failing,
+            "last_error": self.last_error,
+            "fallback_utterances": self.fallbacks,
+        }

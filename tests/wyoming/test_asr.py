@@ -1,0 +1,143 @@
+"""babi's Wyoming ASR client against real servers: `babi serve asr`, and a server built
+only from the wyoming package's classes; each killed mid-utterance -> the local answers."""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+from collections.abc import AsyncIterator, Callable
+from pathlib import Path
+
+import pytest
+from wyoming.info import Info
+
+from babi.errors import ServiceError
+from babi.intents import command_phrases
+from babi.voice.asr import AsrConfig, AsrMode, Recognizer
+from babi.voice.capture import PcmBufferSource
+from babi.voice.capture.source import AudioFrame
+from babi.voice.fallback import FallbackRecognizer
+from babi.voice.frontend import Heard, VoiceFrontEnd
+from babi.wyoming.asr_client import WyomingRecognizer, describe
+from tests.support.clips import silence
+from tests.voice.support import Collector, clip, needs_espeak, word_overlap
+
+from .services import Service
+
+pytestmark = needs_espeak
+
+PHRASES = list(command_phrases())
+
+
+class KillingSource(PcmBufferSource):
+    """A buffer source that calls `at(pos)` for each frame: the test's hand on the server."""
+
+    def __init__(self, pcm: bytes, at: Callable[[float], None], **kwargs) -> None:
+        super().__init__(pcm, **kwargs)
+        self._at = at
+
+    async def __aiter__(self) -> AsyncIterator[AudioFrame]:  # type: ignore[override]
+        async for frame in super().__aiter__():
+            self._at(frame.pos)
+            yield frame
+
+
+async def hear(source, recognizer, model_path: Path) -> list[Heard]:
+    got = Collector()
+    front = VoiceFrontEnd(
+        source, None, AsrConfig(model_path=model_path), commands=PHRASES, on_heard=got, recognizer=recognizer
+    )
+    async with recognizer:
+        await front.run()
+    return got.heard
+
+
+async def test_describe_babi_serve_asr(babi_asr: Service) -> None:
+    info: Info = await describe(babi_asr.uri, 5.0)
+    [program] = info.asr
+    assert program.name == "babi-vosk" and program.installed and program.supports_transcript_streaming
+    [model] = program.models
+    assert model.name.startswith("vosk-model") and model.languages == ["en"] and model.installed
+    assert model.attribution.name and program.version
+    assert not info.tts and not info.wake
+
+
+async def test_commands_and_chat_through_babi_serve_asr(babi_asr: Service, model_path: Path) -> None:
+    pcm = clip("open").pcm + clip("turn around", voice="en-gb").pcm + clip("what is the weather like today").pcm
+    remote = WyomingRecognizer(babi_asr.uri, PHRASES, timeout_s=3.0)
+    heard = await hear(PcmBufferSource(pcm, frame_ms=30), remote, model_path)
+    assert [h.text for h in heard[:2]] == ["open", "turn around"]
+    assert heard[0].early_commit, "the server's streamed partials drive the early commit"
+    assert remote.lockstep and remote.program == "babi-vosk"
+    assert word_overlap("what is the weather like today", heard[2].text) >= 0.6
+    assert heard[2].mode is AsrMode.FREE
+
+
+async def test_a_plain_wyoming_server_without_streaming(plain_asr: Service, model_path: Path) -> None:
+    pcm = clip("turn around").pcm + clip("what is the weather like today").pcm
+    remote = WyomingRecognizer(plain_asr.uri, PHRASES, timeout_s=5.0)
+    heard = await hear(PcmBufferSource(pcm, frame_ms=30), remote, model_path)
+    assert not remote.lockstep
+    assert heard[0].text == "turn around" and not heard[0].early_commit
+    assert word_overlap("what is the weather like today", heard[1].text) >= 0.6
+
+
+@pytest.mark.parametrize("server", ["babi", "plain"])
+async def test_server_killed_mid_utterance_the_local_recognizer_answers(
+    server: str, babi_asr: Service, plain_asr: Service, model_path: Path, caplog
+) -> None:
+    service = babi_asr if server == "babi" else plain_asr
+    first = clip("come here")
+    pcm = first.pcm + clip("sing a song").pcm + silence(0.5)
+    kill_at = (first.speech_start + first.speech_end) / 2
+
+    def at(pos: float) -> None:
+        if pos >= kill_at:
+            service.kill()
+
+    local = Recognizer(AsrConfig(model_path=model_path), PHRASES)
+    recognizer = FallbackRecognizer(WyomingRecognizer(service.uri, PHRASES, timeout_s=2.0), local, retry_s=60)
+    with caplog.at_level(logging.WARNING, logger="babi.voice.fallback"):
+        heard = await hear(KillingSource(pcm, at, frame_ms=30), recognizer, model_path)
+    assert [h.text for h in heard] == ["come here", "sing a song"]
+    assert recognizer.failing and recognizer.fallbacks == 2
+    warnings = [r for r in caplog.records if r.levelno == logging.WARNING]
+    assert len(warnings) == 1 and service.uri in warnings[0].getMessage()
+
+
+async def test_a_slow_server_times_out_then_a_recovered_one_is_used_again(model_path: Path, caplog) -> None:
+    from .services import plain
+
+    slow = plain("asr", "--delay-s", "3").start()
+    try:
+        local = Recognizer(AsrConfig(model_path=model_path), PHRASES)
+        remote = WyomingRecognizer(slow.uri, PHRASES, timeout_s=0.5)
+        recognizer = FallbackRecognizer(remote, local, retry_s=0.2)
+        with caplog.at_level(logging.WARNING, logger="babi.voice.fallback"):
+            heard = await hear(PcmBufferSource(clip("close").pcm, frame_ms=30), recognizer, model_path)
+        assert [h.text for h in heard] == ["close"] and recognizer.fallbacks == 1
+        assert "no transcript within 0.5 s" in caplog.text
+    finally:
+        slow.stop()
+    fast = plain("asr")
+    fast.port = slow.port
+    fast.start()
+    try:
+        await asyncio.sleep(0.3)
+        remote.timeout_s = 5.0  # a first decode on a loaded machine may take longer than 0.5 s
+        heard = await hear(PcmBufferSource(clip("turn around").pcm, frame_ms=30), recognizer, model_path)
+        assert [h.text for h in heard] == ["turn around"]
+        assert recognizer.fallbacks == 1
+        assert not recognizer.failing, recognizer.last_error
+        assert "is back after" in caplog.text
+    finally:
+        fast.stop()
+
+
+async def test_unreachable_and_bad_uris_are_service_errors() -> None:
+    from tests.mqtt.broker import free_port
+
+    with pytest.raises(ServiceError, match="unreachable"):
+        await describe(f"tcp://127.0.0.1:{free_port()}", 1.0)
+    with pytest.raises(ServiceError, match="bad Wyoming uri"):
+        await describe("http://example.org", 1.0)
