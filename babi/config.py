@@ -324,7 +324,7 @@ class ChatConfig(Section):
         return self
 
 
-SPEAKER_ENGINES = ("pyttsx3", "wavfile", "null")
+SPEAKER_ENGINES = ("pyttsx3", "wavfile", "null", "wyoming")
 PLAYERS = ("aplay", "record", "null")
 
 
@@ -333,8 +333,9 @@ class SpeechConfig(Section):
 
     prefix: ClassVar[str] = "speech"
 
-    engine: Literal["pyttsx3", "wavfile", "null"] = "pyttsx3"
-    """"pyttsx3", "wavfile" (espeak-ng to WAV files) or "null"."""
+    engine: Literal["pyttsx3", "wavfile", "null", "wyoming"] = "pyttsx3"
+    """"pyttsx3", "wavfile" (espeak-ng to WAV files), "null" or "wyoming" (a Wyoming TTS
+    service at `uri`, with the local `fallback` engine behind it)."""
     voice: StrictStr = ""
     """Engine voice ("" = the engine's default; espeak-ng: "en", "cmn")."""
     voices: dict[str, StrictStr] = Field(default_factory=dict)
@@ -354,6 +355,20 @@ class SpeechConfig(Section):
     """(wavfile, null) Speaking lasts as long as the audio would."""
     driver: StrictStr = ""
     """(pyttsx3) Driver name ("" = the platform's; "dummy" = silent)."""
+    uri: StrictStr = ""
+    """(wyoming) The service, e.g. "tcp://192.168.1.20:10200"."""
+    fallback: Literal["pyttsx3", "wavfile", "null"] = "pyttsx3"
+    """(wyoming) The local engine that speaks when the service cannot."""
+    timeout_s: Annotated[float, Field(gt=0, le=300, allow_inf_nan=False)] = 3.0
+    """(wyoming) Longest wait for an utterance's audio."""
+    retry_s: Annotated[float, Field(ge=0, le=86_400, allow_inf_nan=False)] = 15.0
+    """(wyoming) After a failure, the local engine speaks this long before the service is asked again."""
+
+    @model_validator(mode="after")
+    def _wyoming_has_a_service(self) -> SpeechConfig:
+        if self.engine == "wyoming" and not self.uri:
+            raise RuleError("uri", 'is empty but speech.engine is "wyoming" (e.g. "tcp://192.168.1.20:10200")')
+        return self
 
 
 class AudioConfig(Section):

@@ -58,6 +58,15 @@ def _create_speaker(config: SpeechConfig, on_event: SpeechEventCallback | None) 
         )
     if config.engine == "null":
         return NullSpeaker(realtime=config.realtime, wpm=config.rate_wpm, on_event=on_event)
+    if config.engine == "wyoming":
+        from babi.speech.fallback import FallbackSpeaker
+        from babi.wyoming.tts_client import WyomingSpeaker
+
+        remote = WyomingSpeaker(
+            config.uri, SubprocessPlayer(config.player_command), voice=config.voice or None, timeout_s=config.timeout_s
+        )
+        local = create_speaker(config.model_copy(update={"engine": config.fallback}))
+        return FallbackSpeaker(remote, local, retry_s=config.retry_s, on_event=on_event)
     raise ConfigError(f"speech.engine {config.engine!r} is not one of {', '.join(SPEAKER_ENGINES)}")
 
 
