@@ -501,6 +501,22 @@ class AsrConfig(Section):
     ("[unk] come on"), which early commit refuses, end the utterance after this much
     silence instead of the VAD's ``end_silence_ms``, and decide on the final results as
     usual; 0 turns it off."""
+    backend: Literal["vosk", "wyoming"] = "vosk"
+    """"vosk" (in-process) or "wyoming": a Wyoming speech-to-text service at `uri`
+    (faster-whisper, or `babi serve asr` on a bigger machine)."""
+    uri: StrictStr = ""
+    timeout_s: Annotated[float, Field(gt=0, le=300, allow_inf_nan=False)] = 2.0
+    """(wyoming) Longest wait for each step: connect, a partial, the transcript."""
+    retry_s: Annotated[float, Field(ge=0, le=86_400, allow_inf_nan=False)] = 15.0
+    """(wyoming) After a failure, the local recognizer answers this long before a retry."""
+    fallback: bool = True
+    """(wyoming) Keep the local vosk recognizer loaded, to answer whenever the service cannot."""
+
+    @model_validator(mode="after")
+    def _wyoming_has_a_service(self) -> AsrConfig:
+        if self.backend == "wyoming" and not self.uri:
+            raise RuleError("uri", 'is empty but voice.asr.backend is "wyoming" (e.g. "tcp://192.168.1.20:10300")')
+        return self
 
     @field_validator("model_path")
     @classmethod
@@ -523,6 +539,43 @@ class CleanupConfig(Section):
         return bool(self.noise_suppression or self.auto_gain_dbfs)
 
 
+WAKE_MODELS = ("okay_nabu", "hey_jarvis", "hey_mycroft", "alexa")
+"""pymicro-wakeword's built-in models."""
+
+
+class WakeConfig(Section):
+    """The ``[voice.wake]`` table: an optional wake word (`babi.voice.wake`)."""
+
+    prefix: ClassVar[str] = "voice.wake"
+
+    enabled: bool = False
+    """Off, as in the thesis (4.2): BaBi acts on everything it hears."""
+    engine: Literal["micro", "wyoming"] = "micro"
+    """"micro": pymicro-wakeword in-process; "wyoming": a wake word service at `uri`."""
+    model: StrictStr = "okay_nabu"
+    """micro: okay_nabu, hey_jarvis, hey_mycroft or alexa; wyoming: the service's name for
+    it (openWakeWord: ok_nabu, hey_jarvis, hey_mycroft, alexa, hey_rhasspy)."""
+    uri: StrictStr = ""
+    timeout_s: Annotated[float, Field(gt=0, le=300, allow_inf_nan=False)] = 2.0
+    retry_s: Annotated[float, Field(ge=0, le=86_400, allow_inf_nan=False)] = 15.0
+    fallback: bool = True
+    """(wyoming) Detect locally (pymicro-wakeword, same model) while the service is down."""
+    window_s: Annotated[float, Field(gt=0, le=3600, allow_inf_nan=False)] = 8.0
+    """After the wake word (or an utterance acted on), listen this long."""
+    bypass: Literal["none", "stop", "commands"] = "stop"
+    """What needs no wake word: nothing, the stop words, or every command."""
+
+    @model_validator(mode="after")
+    def _model_and_service(self) -> WakeConfig:
+        if self.engine == "micro" and self.model not in (*WAKE_MODELS, "ok_nabu"):
+            raise RuleError(
+                "model", f"{self.model!r} is not a built-in pymicro-wakeword model ({', '.join(WAKE_MODELS)})"
+            )
+        if self.enabled and self.engine == "wyoming" and not self.uri:
+            raise RuleError("uri", 'is empty but voice.wake.engine is "wyoming" (e.g. "tcp://192.168.1.20:10400")')
+        return self
+
+
 class VoiceConfig(Section):
     prefix: ClassVar[str] = "voice"
 
@@ -540,6 +593,7 @@ class VoiceConfig(Section):
     """WebRTC automatic gain towards this many dB below full scale: 0 off, 1 .. 31."""
     vad: VadConfig = VadConfig()
     asr: AsrConfig = AsrConfig()
+    wake: WakeConfig = WakeConfig()
 
     @property
     def cleanup(self) -> CleanupConfig:

@@ -43,7 +43,7 @@ from babi.transport import Transport
 
 if TYPE_CHECKING:
     from babi.mqtt.bridge import MqttBridge
-    from babi.voice.input import VoiceInput
+    from babi.voice.input import Ears, VoiceInput
 
 log = logging.getLogger(__name__)
 
@@ -84,6 +84,7 @@ class Daemon:
         self.face: FaceStage | None = None
         self.voice: VoiceInput | None = None
         self.mqtt: MqttBridge | None = None
+        self.ears: Ears | None = None
         self.command_phrases: list[str] = []
         self.announcer: Announcer | None = None
         self.followups = FollowUps(on_timeout_text=self._announce_soon)
@@ -158,11 +159,19 @@ class Daemon:
         self.announcer = Announcer(self.speech, self.bus, self.body, posture)
         await self._start_skills(chat)
         self.command_phrases = list(command_phrases(matcher.commands, config.voice.asr.lang))
+        from babi.voice.input import Ears
+
+        self.ears = Ears(config.voice, self.intents, self.bus, self.command_phrases)
         if config.voice.input == "mic":
             from babi.voice.input import VoiceInput
 
             self.voice = VoiceInput(
-                config.voice, self.intents, self.bus, commands=self.command_phrases, is_speaking=self._is_speaking
+                config.voice,
+                self.intents,
+                self.bus,
+                commands=self.command_phrases,
+                is_speaking=self._is_speaking,
+                ears=self.ears,
             )
             self.tasks.spawn(self.voice.run(), "voice")
 
@@ -371,6 +380,7 @@ class Daemon:
             commands=self.command_phrases,
             realtime=bool(request.get("realtime", True)),
             is_speaking=self._is_speaking,
+            ears=self.ears,
         )
         return {"utterances": records}
 
@@ -429,7 +439,9 @@ class Daemon:
             "speech": {"engine": getattr(self.speech.speaker, "name", "?"), "speaking": self.speech.speaking},
             "chat": {"backend": getattr(self.chat_backend, "name", "?")},
             "face": self.face.status() if self.face else None,
-            "voice": self.voice.status() if self.voice else {"input": "none"},
+            "voice": self.voice.status()
+            if self.voice
+            else {"input": "none", **(self.ears.status() if self.ears else {})},
             "pending": {"utterances": self.intents.queue.qsize(), "chat": self.intents.chat.queue.qsize()},
             "plugins": self.plugins.status(),
             "skills": self._skill_status(),

@@ -114,6 +114,13 @@ class SpeakingFinished(Event):
 
 
 @dataclass(frozen=True, slots=True)
+class WakeWordDetected(Event):
+    name: str
+    engine: str
+    """"micro" (in-process) or "wyoming"."""
+
+
+@dataclass(frozen=True, slots=True)
 class FaceChanged(Event):
     emotion: str
     speaking: bool

@@ -52,12 +52,12 @@ class RemoteRecognizer(StreamingRecognizer, Protocol):
         """Ask the service what it is; `ServiceError` if it cannot be reached."""
 
 
-class FallbackRecognizer:
-    """`primary` (a remote service) with `fallback` (local vosk) behind it."""
+class ServiceHealth:
+    """Whether a remote service is failing, shared by the recognizers that use it (each
+    `babi listen` request gets its own recognizer; the service's state outlives them)."""
 
-    def __init__(self, primary: RemoteRecognizer, fallback: StreamingRecognizer, *, retry_s: float = 15.0) -> None:
-        self.primary = primary
-        self.fallback = fallback
+    def __init__(self, uri: str, retry_s: float = 15.0) -> None:
+        self.uri = uri
         self.retry_s = retry_s
         self.failing = False
         self.failures = 0
@@ -65,17 +65,80 @@ class FallbackRecognizer:
         """Utterances the local recognizer answered."""
         self.last_error: str | None = None
         self._retry_at = 0.0
+
+    def should_try(self) -> bool:
+        return not self.failing or asyncio.get_running_loop().time() >= self._retry_at
+
+    def failed(self, exc: ServiceError) -> None:
+        self.failures += 1
+        self.last_error = str(exc)
+        self._retry_at = asyncio.get_running_loop().time() + self.retry_s
+        if not self.failing:
+            self.failing = True
+            log.warning("%s; the local recognizer answers until it is back (retry every %g s)", exc, self.retry_s)
+        else:
+            log.debug("still failing: %s", exc)
+
+    def recovered(self) -> None:
+        if self.failing:
+            log.warning(
+                "Wyoming ASR %s is back after %d failure(s); the local recognizer answered %d utterance(s)",
+                self.uri,
+                self.failures,
+                self.fallbacks,
+            )
+            self.failing = False
+            self.failures = 0
+
+    def status(self) -> dict[str, object]:
+        return {
+            "backend": "wyoming",
+            "uri": self.uri,
+            "failing": self.failing,
+            "last_error": self.last_error,
+            "fallback_utterances": self.fallbacks,
+        }
+
+
+class FallbackRecognizer:
+    """`primary` (a remote service) with `fallback` (local vosk) behind it."""
+
+    def __init__(
+        self,
+        primary: RemoteRecognizer,
+        fallback: StreamingRecognizer,
+        *,
+        retry_s: float = 15.0,
+        health: ServiceHealth | None = None,
+    ) -> None:
+        self.primary = primary
+        self.fallback = fallback
+        self.health = health or ServiceHealth(getattr(primary, "uri", "?"), retry_s)
         self._active: StreamingRecognizer = fallback
         self._audio: list[bytes] = []
         self._probe_describe = False
 
+    @property
+    def failing(self) -> bool:
+        return self.health.failing
+
+    @property
+    def fallbacks(self) -> int:
+        return self.health.fallbacks
+
+    @property
+    def last_error(self) -> str | None:
+        return self.health.last_error
+
     async def __aenter__(self) -> Self:
         await self.fallback.__aenter__()
-        try:
-            await self.primary.refresh()
-        except ServiceError as exc:
-            self._failed(exc)
-            self._probe_describe = True
+        self._probe_describe = True
+        if self.health.should_try():
+            try:
+                await self.primary.refresh()
+                self._probe_describe = False
+            except ServiceError as exc:
+                self.health.failed(exc)
         return self
 
     async def __aexit__(
@@ -96,8 +159,7 @@ class FallbackRecognizer:
 
     async def begin(self) -> None:
         self._audio = []
-        loop = asyncio.get_running_loop()
-        if not self.failing or loop.time() >= self._retry_at:
+        if self.health.should_try():
             try:
                 if self._probe_describe:
                     await self.primary.refresh()
@@ -106,9 +168,9 @@ class FallbackRecognizer:
                 self._active = self.primary
                 return
             except ServiceError as exc:
-                self._failed(exc)
+                self.health.failed(exc)
         self._active = self.fallback
-        self.fallbacks += 1
+        self.health.fallbacks += 1
         await self.fallback.begin()
 
     async def accept(self, pcm: bytes) -> str:
@@ -127,7 +189,7 @@ class FallbackRecognizer:
             except ServiceError as exc:
                 await self._take_over(exc)
             else:
-                self._recovered()
+                self.health.recovered()
                 self._audio = []
                 return hypothesis
         self._audio = []
@@ -139,48 +201,21 @@ class FallbackRecognizer:
             try:
                 await self.primary.reset()
             except ServiceError as exc:
-                self._failed(exc)
+                self.health.failed(exc)
             return
         await self.fallback.reset()
 
     async def _take_over(self, exc: ServiceError) -> str:
         """The service failed mid-utterance: the local recognizer hears it all again."""
-        self._failed(exc)
+        self.health.failed(exc)
         await self.primary.reset()
         self._active = self.fallback
-        self.fallbacks += 1
+        self.health.fallbacks += 1
         await self.fallback.begin()
         partial = ""
         for pcm in self._audio:
             partial = await self.fallback.accept(pcm)
         return partial
 
-    def _failed(self, exc: ServiceError) -> None:
-        self.failures += 1
-        self.last_error = str(exc)
-        self._retry_at = asyncio.get_running_loop().time() + self.retry_s
-        if not self.failing:
-            self.failing = True
-            log.warning("%s; the local recognizer answers until it is back (retry every %g s)", exc, self.retry_s)
-        else:
-            log.debug("still failing: %s", exc)
-
-    def _recovered(self) -> None:
-        if self.failing:
-            log.warning(
-                "Wyoming ASR %s is back after %d failure(s); the local recognizer answered %d utterance(s)",
-                getattr(self.primary, "uri", "?"),
-                self.failures,
-                self.fallbacks,
-            )
-            self.failing = False
-            self.failures = 0
-
     def status(self) -> dict[str, object]:
-        return {
-            "backend": "wyoming",
-            "uri": getattr(self.primary, "uri", None),
-            "failing": self.failing,
-            "last_error": self.last_error,
-            "fallback_utterances": self.fallbacks,
-        }
+        return self.health.status()

@@ -11,6 +11,8 @@ code of the motion left for the wire (`Hearing.record`).
 from __future__ import annotations
 
 import asyncio
+import contextlib
+import dataclasses
 import logging
 from collections.abc import Callable
 from dataclasses import asdict
@@ -19,12 +21,14 @@ from typing import Any
 
 from babi.config import VoiceConfig
 from babi.errors import BabiError
-from babi.events import CodeSent, EventBus
+from babi.events import CodeSent, EventBus, WakeWordDetected
 from babi.pipeline.intent import IntentStage
 from babi.pipeline.utterance import Utterance
 from babi.voice.capture import MicrophoneSource, WavFileSource
+from babi.voice.fallback import FallbackRecognizer, ServiceHealth, StreamingRecognizer
 from babi.voice.frontend import Heard, VoiceFrontEnd
 from babi.voice.record import record_from
+from babi.voice.wake import WakeDetection, WakeGate, WakeTap, create_wake_detector
 
 log = logging.getLogger(__name__)
 
@@ -87,6 +91,7 @@ class VoiceInput:
         *,
         commands: list[str],
         is_speaking: Callable[[], bool],
+        ears: Ears | None = None,
     ) -> None:
         self.config = config
         self.intents = intents
@@ -95,13 +100,17 @@ class VoiceInput:
         self.is_speaking = is_speaking
         self.heard = 0
         self.error: str | None = None
+        self.ears = ears or Ears(config, intents, bus, commands)
         self._logging: set[asyncio.Task[None]] = set()
 
     async def run(self) -> None:
         source = MicrophoneSource(self.config.device or None, frame_ms=self.config.vad.frame_ms)
-        front = front_end(source, self.config, self.commands, self._on_heard, self.is_speaking)
         try:
-            await front.run()
+            async with self.ears.recognizer() as recognizer:
+                front = front_end(
+                    self.ears.tap(source), self.config, self.commands, self._on_heard, self.is_speaking, recognizer
+                )
+                await front.run()
         except BabiError as exc:
             self.error = str(exc)
             log.error("voice input off, text only: %s", exc)
@@ -110,8 +119,11 @@ class VoiceInput:
                 task.cancel()
 
     async def _on_heard(self, heard: Heard) -> None:
+        admitted = await self.ears.admit(heard)
+        if admitted is None:
+            return
         self.heard += 1
-        hearing = Hearing(heard, self.intents, self.bus, paced=True)
+        hearing = Hearing(admitted, self.intents, self.bus, paced=True)
         task = asyncio.create_task(self._log(hearing), name="babi-voice-record")
         self._logging.add(task)
         task.add_done_callback(self._logging.discard)
@@ -126,7 +138,103 @@ class VoiceInput:
         log.info("heard %r -> %s %s", hearing.heard.text, record["extra"]["intent"], record["extra"]["reply"])
 
     def status(self) -> dict[str, object]:
-        return {"input": "mic", "device": self.config.device or "default", "heard": self.heard, "error": self.error}
+        return {
+            "input": "mic",
+            "device": self.config.device or "default",
+            "heard": self.heard,
+            "error": self.error,
+            **self.ears.status(),
+        }
+
+
+class Ears:
+    """What sits around the front end when config asks for it: a remote recognizer with
+    the local one behind it (``voice.asr.backend = "wyoming"``) and the wake word gate
+    (``voice.wake``). Shared by the microphone and `babi listen FILE`."""
+
+    def __init__(self, config: VoiceConfig, intents: IntentStage, bus: EventBus, commands: list[str]) -> None:
+        self.config = config
+        self.bus = bus
+        self.commands = commands
+        matcher = intents.matcher
+        self.gate = WakeGate(
+            config.wake, stop_words=config.stop_words, is_command=lambda text: matcher.match(text).is_command
+        )
+        self.health = ServiceHealth(config.asr.uri, config.asr.retry_s) if config.asr.backend == "wyoming" else None
+
+    @contextlib.asynccontextmanager
+    async def recognizer(self) -> Any:
+        """The recognizer to hand the front end (entered here), or None: the front end's own."""
+        asr = self.config.asr
+        if asr.backend != "wyoming":
+            yield None
+            return
+        from babi.voice.asr import Recognizer
+        from babi.wyoming.asr_client import WyomingRecognizer
+
+        phrases = list(dict.fromkeys([*self.commands, *self.config.stop_words]))
+        remote = WyomingRecognizer(asr.uri, phrases, language=asr.lang, timeout_s=asr.timeout_s)
+        local: StreamingRecognizer = Recognizer(asr, phrases) if asr.fallback else _Deaf()
+        async with FallbackRecognizer(remote, local, health=self.health) as recognizer:
+            yield recognizer
+
+    def tap(self, source: Any) -> Any:
+        """`source` with the wake word detector listening in; a new stream starts asleep
+        (one stream at a time: the microphone, or one `babi listen` file)."""
+        if not self.config.wake.enabled:
+            return source
+        self.gate.reset()
+        return WakeTap(source, create_wake_detector(self.config.wake), self._woke)
+
+    def _woke(self, detection: WakeDetection) -> None:
+        self.gate.woke(detection)
+        loop = asyncio.get_running_loop()
+        self.bus.publish(WakeWordDetected(t=loop.time(), name=detection.name, engine=detection.engine))
+
+    async def admit(self, heard: Heard) -> Heard | None:
+        """`heard` as the pipeline should get it, or None when the wake word gate says no."""
+        wait = self.config.wake.timeout_s / 4 if self.config.wake.engine == "wyoming" else 0.0
+        text = await self.gate.admit(heard.text, heard.pos_speech_start, heard.pos_speech_end, wait_s=wait)
+        if text is None:
+            log.debug("not woken: ignoring %r", heard.text)
+            return None
+        return heard if text == heard.text else dataclasses.replace(heard, text=text)
+
+    def status(self) -> dict[str, object]:
+        status: dict[str, object] = {"asr": self.health.status() if self.health else {"backend": "vosk"}}
+        if self.config.wake.enabled:
+            status["wake"] = self.gate.status()
+        return status
+
+
+class _Deaf:
+    """No local fallback (``voice.asr.fallback = false``): nothing is heard while the service is down."""
+
+    async def __aenter__(self) -> _Deaf:
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        return None
+
+    async def begin(self) -> None:
+        return None
+
+    async def accept(self, pcm: bytes) -> str:
+        return ""
+
+    async def finish(self) -> Any:
+        from babi.voice.asr import AsrMode, Hypothesis
+
+        return Hypothesis("", AsrMode.FREE)
+
+    async def reset(self) -> None:
+        return None
+
+    @property
+    def partial_mode(self) -> Any:
+        from babi.voice.asr import AsrMode
+
+        return AsrMode.FREE
 
 
 def front_end(
@@ -135,6 +243,7 @@ def front_end(
     commands: list[str],
     on_heard: Callable[[Heard], Any],
     is_speaking: Callable[[], bool],
+    recognizer: Any = None,
 ) -> VoiceFrontEnd:
     """The front end the daemon builds for `config`, whatever the source."""
     return VoiceFrontEnd(
@@ -146,6 +255,7 @@ def front_end(
         is_speaking=is_speaking if config.half_duplex else (lambda: False),
         stop_words=config.stop_words,
         cleanup=config.cleanup,
+        recognizer=recognizer,
     )
 
 
@@ -158,18 +268,25 @@ async def listen_file(
     commands: list[str],
     realtime: bool,
     is_speaking: Callable[[], bool],
+    ears: Ears | None = None,
 ) -> list[dict[str, Any]]:
     if not path.is_file():
         raise BabiError(f"no such WAV file on the daemon's host: {path}")
     hearings: list[Hearing] = []
+    ears = ears or Ears(config, intents, bus, commands)
 
     async def on_heard(heard: Heard) -> None:
-        hearings.append(Hearing(heard, intents, bus, paced=realtime))
+        admitted = await ears.admit(heard)
+        if admitted is not None:
+            hearings.append(Hearing(admitted, intents, bus, paced=realtime))
 
-    source = WavFileSource(path, frame_ms=config.vad.frame_ms, realtime=realtime)
-    front = front_end(source, config, commands, on_heard, is_speaking if realtime else (lambda: False))
+    source = ears.tap(WavFileSource(path, frame_ms=config.vad.frame_ms, realtime=realtime))
     try:
-        await front.run()
+        async with ears.recognizer() as recognizer:
+            front = front_end(
+                source, config, commands, on_heard, is_speaking if realtime else (lambda: False), recognizer
+            )
+            await front.run()
     finally:
         results = await asyncio.gather(*(h.record() for h in hearings), return_exceptions=True)
     records = []

@@ -47,3 +47,11 @@ def plain_asr(model_path: Path) -> Iterator[Service]:
 @pytest.fixture
 def plain_tts() -> Iterator[Service]:
     yield from _run(plain("tts"))
+
+
+@pytest.fixture
+def oww() -> Iterator[Service]:
+    from .services import ensure_openwakeword_venv, openwakeword
+
+    ensure_openwakeword_venv()
+    yield from _run(openwakeword())

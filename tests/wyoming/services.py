@@ -91,3 +91,16 @@ def plain(service: str, *extra: str) -> Service:
 def openwakeword() -> Service:
     python = OPENWAKEWORD_VENV / "bin" / "python"
     return Service([str(python), "-m", "wyoming_openwakeword", "--uri", "{uri}", "--debug"], ready="Ready")
+
+
+def ensure_openwakeword_venv() -> Path:
+    """wyoming-openwakeword only runs with NumPy 1.x and pins wyoming 1.2.0, so it lives in
+    its own venv; scripts/test prepares it, and this makes it where that was not run."""
+    python = OPENWAKEWORD_VENV / "bin" / "python"
+    if python.exists():
+        return python
+    subprocess.run([sys.executable, "-m", "venv", str(OPENWAKEWORD_VENV)], check=True, timeout=120)
+    subprocess.run(
+        [str(python), "-m", "pip", "install", "-q", "numpy<2", "wyoming-openwakeword==1.8.2"], check=True, timeout=600
+    )
+    return python
