@@ -249,12 +249,53 @@ async def check_daemon(config: Config, socket: str | None = None) -> Finding:
     )
 
 
+async def check_integrations(config: Config) -> Finding:
+    """The Wyoming services and the MQTT broker that config names, if any, answer."""
+    services = []
+    if config.voice.asr.backend == "wyoming":
+        services.append(("voice.asr.uri", config.voice.asr.uri, "asr"))
+    if config.speech.engine == "wyoming":
+        services.append(("speech.uri", config.speech.uri, "tts"))
+    if config.voice.wake.enabled and config.voice.wake.engine == "wyoming":
+        services.append(("voice.wake.uri", config.voice.wake.uri, "wake"))
+    if not services and not config.mqtt.enabled:
+        return Finding("services", True, "no MQTT broker or Wyoming service configured (docs/integrations.md)")
+    from babi.errors import ServiceError
+    from babi.wyoming.asr_client import describe
+
+    ok = []
+    for key, uri, kind in services:
+        try:
+            info = await describe(uri, 3.0)
+        except ServiceError as exc:
+            return Finding("services", False, f"{key}: {exc}", f"start the service, or fix {key}", optional=True)
+        if not getattr(info, kind):
+            return Finding("services", False, f"{key}: {uri} offers no {kind}", f"point {key} at a {kind} service")
+        ok.append(f"{kind} {getattr(info, kind)[0].name}")
+    if config.mqtt.enabled:
+        try:
+            async with asyncio.timeout(3.0):
+                _, writer = await asyncio.open_connection(config.mqtt.host, config.mqtt.port)
+            writer.close()
+        except (OSError, TimeoutError) as exc:
+            return Finding(
+                "services",
+                False,
+                f"MQTT broker {config.mqtt.host}:{config.mqtt.port} unreachable: {exc}",
+                "start the broker, or fix mqtt.host / mqtt.port (babi runs on and retries)",
+                optional=True,
+            )
+        ok.append(f"MQTT broker {config.mqtt.host}:{config.mqtt.port}")
+    return Finding("services", True, ", ".join(ok))
+
+
 CHECKS: list[Callable[..., Awaitable[Finding]]] = [
     check_model,
     check_microphone,
     check_speech,
     check_transport,
     check_chat,
+    check_integrations,
     check_daemon,
 ]
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import selectors
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -56,11 +57,22 @@ class Service:
                 buffer += data
                 self.output = buffer.decode(errors="replace").splitlines()
                 if any(self.ready in line for line in self.output):
+                    self._wait_listening(deadline)
                     return self
         finally:
             selector.close()
         self.kill()
         raise AssertionError(f"{' '.join(args)} did not get ready in {wait} s:\n" + "\n".join(self.output[-30:]))
+
+    def _wait_listening(self, deadline: float) -> None:
+        """Some servers say they are ready a moment before they listen (openWakeWord)."""
+        while time.monotonic() < deadline:
+            try:
+                with socket.create_connection(("127.0.0.1", self.port), timeout=0.5):
+                    return
+            except OSError:
+                time.sleep(0.05)
+        raise AssertionError(f"{self.args[0]} said it was ready but does not listen on {self.port}")
 
     def kill(self) -> None:
         """SIGKILL: the service dies as a crash or a pulled cable would end it."""

@@ -73,3 +73,20 @@ def test_the_wake_word_gate_on_the_daemons_voice(emulator, daemon_factory, tmp_p
     assert "00002+" in [f["code"] for f in emulator.frames()]
     wake = status(daemon)["voice"]["wake"]
     assert wake["wakes"] == 1 and wake["refused"] == 1
+
+
+async def test_doctor_checks_the_configured_services(babi_asr: Service, tmp_path: Path) -> None:
+    from babi.config import parse_config
+    from babi.doctor import check_integrations
+    from tests.mqtt.broker import free_port
+
+    assert (await check_integrations(parse_config(""))).ok
+    found = await check_integrations(parse_config(f'[voice.asr]\nbackend = "wyoming"\nuri = "{babi_asr.uri}"\n'))
+    assert found.ok and "asr babi-vosk" in found.detail
+    dead = f"tcp://127.0.0.1:{free_port()}"
+    found = await check_integrations(parse_config(f'[speech]\nengine = "wyoming"\nuri = "{dead}"\n'))
+    assert not found.ok and "speech.uri" in found.detail and "unreachable" in found.detail
+    found = await check_integrations(parse_config(f'[speech]\nengine = "wyoming"\nuri = "{babi_asr.uri}"\n'))
+    assert not found.ok and "offers no tts" in found.detail
+    found = await check_integrations(parse_config(f"[mqtt]\nenabled = true\nport = {free_port()}\n"))
+    assert not found.ok and found.optional and "MQTT broker" in found.detail
