@@ -65,6 +65,7 @@ def _create_speaker(config: SpeechConfig, on_event: SpeechEventCallback | None) 
         remote = WyomingSpeaker(
             config.uri, SubprocessPlayer(config.player_command), voice=config.voice or None, timeout_s=config.timeout_s
         )
+        remote.voices = dict(config.voices)
         local = create_speaker(config.model_copy(update={"engine": config.fallback}))
         return FallbackSpeaker(remote, local, retry_s=config.retry_s, on_event=on_event)
     raise ConfigError(f"speech.engine {config.engine!r} is not one of {', '.join(SPEAKER_ENGINES)}")

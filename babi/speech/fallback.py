@@ -55,21 +55,26 @@ class FallbackSpeaker(SpeakerBase):
         finally:
             await self.fallback.stop()
 
-    async def _say(self, text: str) -> None:
+    def voice_for(self, language: str | None) -> str | None:
+        """The language itself: each inner speaker picks its own voice for it."""
+        return language
+
+    async def _say(self, text: str, voice: str | None = None) -> None:
+        language = voice  # see voice_for
         loop = asyncio.get_running_loop()
         if not self.failing or loop.time() >= self._retry_at:
             try:
                 if not self._started_primary:
                     await self.primary.start()
                     self._started_primary = True
-                await self.primary.speak(text)
+                await self.primary.speak(text, language=language)
             except SpeechError as exc:
                 self._failed(exc)
             else:
                 self._recovered()
                 return
         self.fallbacks += 1
-        await self.fallback.speak(text)
+        await self.fallback.speak(text, language=language)
 
     async def _interrupt_engine(self) -> None:
         await asyncio.gather(self.primary.interrupt(), self.fallback.interrupt())

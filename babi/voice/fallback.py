@@ -18,8 +18,9 @@ import logging
 from types import TracebackType
 from typing import Protocol, Self
 
+from babi.config import AsrMode
 from babi.errors import ServiceError
-from babi.voice.asr import AsrMode, Hypothesis
+from babi.voice.asr import Hypothesis
 
 log = logging.getLogger(__name__)
 

@@ -223,7 +223,8 @@ class _Deaf:
         return ""
 
     async def finish(self) -> Any:
-        from babi.voice.asr import AsrMode, Hypothesis
+        from babi.config import AsrMode
+        from babi.voice.asr import Hypothesis
 
         return Hypothesis("", AsrMode.FREE)
 
@@ -232,7 +233,7 @@ class _Deaf:
 
     @property
     def partial_mode(self) -> Any:
-        from babi.voice.asr import AsrMode
+        from babi.config import AsrMode
 
         return AsrMode.FREE
 

@@ -32,8 +32,9 @@ from wyoming.error import Error
 from wyoming.event import Event
 from wyoming.info import Describe, Info
 
+from babi.config import AsrMode
 from babi.errors import ServiceError
-from babi.voice.asr import AsrMode, Hypothesis
+from babi.voice.asr import Hypothesis
 from babi.voice.capture.source import SAMPLE_RATE
 from babi.wyoming.describe import ASR_PROGRAM
 

@@ -26,9 +26,10 @@ from wyoming.event import Event
 from wyoming.info import Describe, Info
 from wyoming.server import AsyncEventHandler
 
+from babi.config import AsrConfig
 from babi.errors import BabiError
 from babi.intents import normalize_text
-from babi.voice.asr import AsrConfig, Recognizer
+from babi.voice.asr import Recognizer
 from babi.voice.capture.source import SAMPLE_RATE
 
 log = logging.getLogger(__name__)

@@ -73,16 +73,18 @@ class WyomingSpeaker(SpeakerBase):
             self._tmp.cleanup()
             self._tmp = None
 
-    async def synthesize(self, text: str) -> bytes:
-        """`text` as WAV bytes from the service; `SpeechError` on any failure."""
+    async def synthesize(self, text: str, *, voice: str | None = None) -> bytes:
+        """`text` as WAV bytes from the service, in `voice` (else the configured one);
+        `SpeechError` on any failure."""
         client = _client(self.uri, self.timeout_s)
-        voice = SynthesizeVoice(name=self.voice) if self.voice else None
+        name = voice or self.voice
+        wanted = SynthesizeVoice(name=name) if name else None
         fmt: AudioStart | None = None
         pcm = bytearray()
         try:
             async with asyncio.timeout(self.timeout_s):
                 await client.connect()
-                await client.write_event(Synthesize(text=text, voice=voice).event())
+                await client.write_event(Synthesize(text=text, voice=wanted).event())
                 while True:
                     event = await client.read_event()
                     if event is None:
@@ -107,10 +109,10 @@ class WyomingSpeaker(SpeakerBase):
             with contextlib.suppress(Exception):
                 await client.disconnect()
 
-    async def _say(self, text: str) -> None:
+    async def _say(self, text: str, voice: str | None = None) -> None:
         if self._tmp is None:
             raise SpeechError("WyomingSpeaker.speak() before start()")
-        data = await self.synthesize(text)
+        data = await self.synthesize(text, voice=voice)
         self._count += 1
         path = Path(self._tmp.name) / f"utterance-{self._count:05d}.wav"
         path.write_bytes(data)
