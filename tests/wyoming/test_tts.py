@@ -149,3 +149,12 @@ async def test_down_at_start_slow_then_back(caplog) -> None:
     assert local.spoken == ["first", "second"]
     assert len(player.records) == 1 and not speaker.failing
     assert "is back after" in caplog.text
+
+
+def test_serve_names_a_bad_uri_and_a_taken_port(babi_tts: Service) -> None:
+    from tests.conftest import babi
+
+    bad = babi("serve", "tts", "--uri", "http://127.0.0.1:1", timeout=60)
+    assert bad.returncode == 1 and "--uri 'http://127.0.0.1:1'" in bad.stderr
+    taken = babi("serve", "tts", "--uri", babi_tts.uri, timeout=60)
+    assert taken.returncode == 1 and f"cannot listen on {babi_tts.uri}" in taken.stderr
