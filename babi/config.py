@@ -324,7 +324,7 @@ class ChatConfig(Section):
         return self
 
 
-SPEAKER_ENGINES = ("pyttsx3", "wavfile", "null")
+SPEAKER_ENGINES = ("pyttsx3", "wavfile", "null", "wyoming")
 PLAYERS = ("aplay", "record", "null")
 
 
@@ -333,8 +333,9 @@ class SpeechConfig(Section):
 
     prefix: ClassVar[str] = "speech"
 
-    engine: Literal["pyttsx3", "wavfile", "null"] = "pyttsx3"
-    """"pyttsx3", "wavfile" (espeak-ng to WAV files) or "null"."""
+    engine: Literal["pyttsx3", "wavfile", "null", "wyoming"] = "pyttsx3"
+    """"pyttsx3", "wavfile" (espeak-ng to WAV files), "null" or "wyoming" (a Wyoming TTS
+    service at `uri`, with the local `fallback` engine behind it)."""
     voice: StrictStr = ""
     """Engine voice ("" = the engine's default; espeak-ng: "en", "cmn")."""
     voices: dict[str, StrictStr] = Field(default_factory=dict)
@@ -354,6 +355,20 @@ class SpeechConfig(Section):
     """(wavfile, null) Speaking lasts as long as the audio would."""
     driver: StrictStr = ""
     """(pyttsx3) Driver name ("" = the platform's; "dummy" = silent)."""
+    uri: StrictStr = ""
+    """(wyoming) The service, e.g. "tcp://192.168.1.20:10200"."""
+    fallback: Literal["pyttsx3", "wavfile", "null"] = "pyttsx3"
+    """(wyoming) The local engine that speaks when the service cannot."""
+    timeout_s: Annotated[float, Field(gt=0, le=300, allow_inf_nan=False)] = 3.0
+    """(wyoming) Longest wait for an utterance's audio."""
+    retry_s: Annotated[float, Field(ge=0, le=86_400, allow_inf_nan=False)] = 15.0
+    """(wyoming) After a failure, the local engine speaks this long before the service is asked again."""
+
+    @model_validator(mode="after")
+    def _wyoming_has_a_service(self) -> SpeechConfig:
+        if self.engine == "wyoming" and not self.uri:
+            raise RuleError("uri", 'is empty but speech.engine is "wyoming" (e.g. "tcp://192.168.1.20:10200")')
+        return self
 
 
 class AudioConfig(Section):
@@ -486,6 +501,22 @@ class AsrConfig(Section):
     ("[unk] come on"), which early commit refuses, end the utterance after this much
     silence instead of the VAD's ``end_silence_ms``, and decide on the final results as
     usual; 0 turns it off."""
+    backend: Literal["vosk", "wyoming"] = "vosk"
+    """"vosk" (in-process) or "wyoming": a Wyoming speech-to-text service at `uri`
+    (faster-whisper, or `babi serve asr` on a bigger machine)."""
+    uri: StrictStr = ""
+    timeout_s: Annotated[float, Field(gt=0, le=300, allow_inf_nan=False)] = 2.0
+    """(wyoming) Longest wait for each step: connect, a partial, the transcript."""
+    retry_s: Annotated[float, Field(ge=0, le=86_400, allow_inf_nan=False)] = 15.0
+    """(wyoming) After a failure, the local recognizer answers this long before a retry."""
+    fallback: bool = True
+    """(wyoming) Keep the local vosk recognizer loaded, to answer whenever the service cannot."""
+
+    @model_validator(mode="after")
+    def _wyoming_has_a_service(self) -> AsrConfig:
+        if self.backend == "wyoming" and not self.uri:
+            raise RuleError("uri", 'is empty but voice.asr.backend is "wyoming" (e.g. "tcp://192.168.1.20:10300")')
+        return self
 
     @field_validator("model_path")
     @classmethod
@@ -508,6 +539,43 @@ class CleanupConfig(Section):
         return bool(self.noise_suppression or self.auto_gain_dbfs)
 
 
+WAKE_MODELS = ("okay_nabu", "hey_jarvis", "hey_mycroft", "alexa")
+"""pymicro-wakeword's built-in models."""
+
+
+class WakeConfig(Section):
+    """The ``[voice.wake]`` table: an optional wake word (`babi.voice.wake`)."""
+
+    prefix: ClassVar[str] = "voice.wake"
+
+    enabled: bool = False
+    """Off, as in the thesis (4.2): BaBi acts on everything it hears."""
+    engine: Literal["micro", "wyoming"] = "micro"
+    """"micro": pymicro-wakeword in-process; "wyoming": a wake word service at `uri`."""
+    model: StrictStr = "okay_nabu"
+    """micro: okay_nabu, hey_jarvis, hey_mycroft or alexa; wyoming: the service's name for
+    it (openWakeWord: ok_nabu, hey_jarvis, hey_mycroft, alexa, hey_rhasspy)."""
+    uri: StrictStr = ""
+    timeout_s: Annotated[float, Field(gt=0, le=300, allow_inf_nan=False)] = 2.0
+    retry_s: Annotated[float, Field(ge=0, le=86_400, allow_inf_nan=False)] = 15.0
+    fallback: bool = True
+    """(wyoming) Detect locally (pymicro-wakeword, same model) while the service is down."""
+    window_s: Annotated[float, Field(gt=0, le=3600, allow_inf_nan=False)] = 8.0
+    """After the wake word (or an utterance acted on), listen this long."""
+    bypass: Literal["none", "stop", "commands"] = "stop"
+    """What needs no wake word: nothing, the stop words, or every command."""
+
+    @model_validator(mode="after")
+    def _model_and_service(self) -> WakeConfig:
+        if self.engine == "micro" and self.model not in (*WAKE_MODELS, "ok_nabu"):
+            raise RuleError(
+                "model", f"{self.model!r} is not a built-in pymicro-wakeword model ({', '.join(WAKE_MODELS)})"
+            )
+        if self.enabled and self.engine == "wyoming" and not self.uri:
+            raise RuleError("uri", 'is empty but voice.wake.engine is "wyoming" (e.g. "tcp://192.168.1.20:10400")')
+        return self
+
+
 class VoiceConfig(Section):
     prefix: ClassVar[str] = "voice"
 
@@ -525,11 +593,94 @@ class VoiceConfig(Section):
     """WebRTC automatic gain towards this many dB below full scale: 0 off, 1 .. 31."""
     vad: VadConfig = VadConfig()
     asr: AsrConfig = AsrConfig()
+    wake: WakeConfig = WakeConfig()
 
     @property
     def cleanup(self) -> CleanupConfig:
         """What `VoiceFrontEnd(cleanup=...)` takes."""
         return CleanupConfig(noise_suppression=self.noise_suppression, auto_gain_dbfs=self.auto_gain_dbfs)
+
+
+# --- other front doors -----------------------------------------------------------------
+
+
+class MqttConfig(Section):
+    """The ``[mqtt]`` table: BaBi on a broker, as a Home Assistant device (`babi.mqtt`)."""
+
+    prefix: ClassVar[str] = "mqtt"
+
+    enabled: bool = False
+    host: StrictStr = "localhost"
+    port: Annotated[int, Field(ge=1, le=65535)] = 1883
+    username: StrictStr = ""
+    password_env: StrictStr = ""
+    """NAME of the environment variable that holds the password (e.g. BABI_MQTT_PASSWORD)."""
+    password_file: StrictStr = ""
+    """A file whose first line is the password; must be mode 0600 (or 0400)."""
+    tls: bool = False
+    tls_ca_file: StrictStr = ""
+    """CA bundle that signed the broker's certificate; empty: the system's CAs."""
+    tls_cert_file: StrictStr = ""
+    """Client certificate, for brokers that require one (with tls_key_file)."""
+    tls_key_file: StrictStr = ""
+    tls_insecure: bool = False
+    """Do not check the broker's certificate or host name (a test broker only)."""
+    node_id: StrictStr = ""
+    """Names this robot on the broker (topics babi/<node_id>/..., HA unique ids); empty:
+    the host name. Several robots on one broker need different node ids."""
+    topic_prefix: StrictStr = "babi"
+    discovery: bool = True
+    discovery_prefix: StrictStr = "homeassistant"
+    keepalive_s: Annotated[int, Field(ge=5, le=3600)] = 30
+    backoff_initial_s: Annotated[float, Field(gt=0, le=3600, allow_inf_nan=False)] = 1.0
+    backoff_max_s: Seconds = 60.0
+    stop_on_disconnect: bool = True
+    """When the broker goes away while a motion started over MQTT plays, stop it: whoever
+    started it can no longer stop it."""
+
+    @field_validator("password_env")
+    @classmethod
+    def _names_a_variable(cls, value: str) -> str:
+        if value and not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", value):
+            raise ValueError(
+                "must be the NAME of an environment variable (e.g. BABI_MQTT_PASSWORD), never the password itself"
+            )
+        return value
+
+    @field_validator("node_id")
+    @classmethod
+    def _is_an_id(cls, value: str) -> str:
+        if value and not re.fullmatch(r"[A-Za-z0-9_-]+", value):
+            raise ValueError(f"may hold only letters, digits, _ and - (it is part of topics and ids), got {value!r}")
+        return value
+
+    @field_validator("topic_prefix", "discovery_prefix")
+    @classmethod
+    def _is_a_topic(cls, value: str) -> str:
+        if not value or any(c in value for c in "+#\x00") or value.startswith("/") or value.endswith("/"):
+            raise ValueError(f"must be a topic without wildcards or a leading/trailing '/', got {value!r}")
+        return value
+
+    @model_validator(mode="after")
+    def _settings_agree(self) -> MqttConfig:
+        if self.password_env and self.password_file:
+            raise RuleError("password_file", "is set and so is mqtt.password_env; choose one")
+        if self.tls_cert_file and not self.tls_key_file:
+            raise RuleError("tls_cert_file", "needs mqtt.tls_key_file (the client certificate's key) too")
+        if self.tls_key_file and not self.tls_cert_file:
+            raise RuleError("tls_key_file", "needs mqtt.tls_cert_file (the client certificate) too")
+        if self.backoff_max_s < self.backoff_initial_s:
+            raise RuleError("backoff_max_s", f"must be >= mqtt.backoff_initial_s ({self.backoff_initial_s:g})")
+        return self
+
+    @property
+    def node(self) -> str:
+        """The node id in use: the configured one, else the host name made topic-safe."""
+        if self.node_id:
+            return self.node_id
+        import socket
+
+        return re.sub(r"[^a-z0-9_-]+", "_", socket.gethostname().split(".")[0].lower()).strip("_") or "babi"
 
 
 # --- the whole file ---------------------------------------------------------------------
@@ -549,6 +700,7 @@ class Config(Section):
     plugins: dict[str, dict[str, Any]] = Field(default_factory=dict)
     """plugins.NAME = { ... }: free-form settings handed to that plugin."""
     voice: VoiceConfig = VoiceConfig()
+    mqtt: MqttConfig = MqttConfig()
 
     _source: str = PrivateAttr(default="<defaults>")
     _base_dir: Path = PrivateAttr(default_factory=Path.cwd)
