@@ -53,7 +53,9 @@ def test_register_twice_needs_replace(clean_registry):
     with pytest.raises(ConfigError, match="already registered"):
         register_backend("openai", lambda c, cl: Echo(""))
     register_backend("openai", lambda c, cl: Echo(""), replace=True)
-    assert isinstance(create_backend(ChatConfig(backend="openai", base_url="http://127.0.0.1:9", model="m", fallback=False)), Echo)
+    assert isinstance(
+        create_backend(ChatConfig(backend="openai", base_url="http://127.0.0.1:9", model="m", fallback=False)), Echo
+    )
 
 
 @pytest.mark.parametrize(
