@@ -16,7 +16,7 @@ import logging
 import os
 import socket
 import stat
-from collections.abc import Awaitable, Callable
+from collections.abc import Awaitable, Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -115,22 +115,28 @@ class ControlServer:
             request = json.loads(line)
         except (UnicodeDecodeError, json.JSONDecodeError) as exc:
             return _error(f"not a JSON request: {exc}")
-        if not isinstance(request, dict):
-            return _error('a request must be a JSON object like {"type": "say", "text": "open"}')
-        kind = request.get("type")
-        handler = self.handlers.get(kind) if isinstance(kind, str) else None
-        if handler is None:
-            return _error(f"unknown request type {kind!r} (known: {', '.join(sorted(self.handlers))})")
-        try:
-            reply = await handler(request)
-        except BabiError as exc:
-            return _error(str(exc))
-        except asyncio.CancelledError:
-            raise
-        except Exception as exc:
-            log.exception("request %r failed", kind)
-            return _error(f"internal error: {type(exc).__name__}: {exc}")
-        return {"ok": True, **reply}
+        return await dispatch(self.handlers, request)
+
+
+async def dispatch(handlers: Mapping[str, Handler], request: object) -> dict[str, Any]:
+    """One request to its handler, and the reply: the control socket and the web server
+    (`babi.web`) both serve requests through here."""
+    if not isinstance(request, dict):
+        return _error('a request must be a JSON object like {"type": "say", "text": "open"}')
+    kind = request.get("type")
+    handler = handlers.get(kind) if isinstance(kind, str) else None
+    if handler is None:
+        return _error(f"unknown request type {kind!r} (known: {', '.join(sorted(handlers))})")
+    try:
+        reply = await handler(request)
+    except BabiError as exc:
+        return _error(str(exc))
+    except asyncio.CancelledError:
+        raise
+    except Exception as exc:
+        log.exception("request %r failed", kind)
+        return _error(f"internal error: {type(exc).__name__}: {exc}")
+    return {"ok": True, **reply}
 
 
 def _error(message: str) -> dict[str, Any]:
