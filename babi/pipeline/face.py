@@ -100,6 +100,7 @@ class FaceStage:
         self.designs: dict[str, Design] = {}
         self.emotion = config.neutral
         self.speaking = False
+        self._emotional_text: str | None = None
 
     def load(self, motions: MotionLibrary) -> None:
         """Load every stored design and add its motion to the library as ``emotion_NAME``."""
@@ -137,12 +138,17 @@ class FaceStage:
         await asyncio.to_thread(self._render)
         async for event in self.bus.subscribe(ReplyReady, SpeakingStarted, SpeakingFinished, maxsize=256):
             if isinstance(event, ReplyReady):
-                if event.emotion and event.emotion in self.designs:
-                    self.emotion = event.emotion
+                # An answer's emotion lasts while that answer is spoken; one with none is neutral.
+                emotion = event.emotion if event.emotion in self.designs else None
+                self.emotion = emotion or self.config.neutral
+                self._emotional_text = event.text if emotion else None
             elif isinstance(event, SpeakingStarted):
                 self.speaking = True
             elif isinstance(event, SpeakingFinished):
                 self.speaking = False
+                if event.text == self._emotional_text:
+                    self.emotion = self.config.neutral
+                    self._emotional_text = None
             self.bus.publish(
                 FaceChanged(t=asyncio.get_running_loop().time(), emotion=self.emotion, speaking=self.speaking)
             )
