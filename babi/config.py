@@ -532,6 +532,53 @@ class VoiceConfig(Section):
         return CleanupConfig(noise_suppression=self.noise_suppression, auto_gain_dbfs=self.auto_gain_dbfs)
 
 
+# --- the web pages ----------------------------------------------------------------------
+
+
+class WebConfig(Section):
+    """The ``[web]`` table: where the face page, control page and event stream are served."""
+
+    prefix: ClassVar[str] = "web"
+
+    enabled: bool = True
+    host: StrictStr = "127.0.0.1"
+    """Bind address. Loopback (127.0.0.1, ::1, localhost) needs no token; any other address
+    does (``babi web url`` prints the URL with it)."""
+    port: Annotated[int, Field(ge=0, le=65535)] = 8765
+    """TCP port; 0 lets the system choose a free one (tests); ``babi status`` shows it."""
+    token_file: StrictStr = ""
+    """Where the access token lives (mode 0600); empty: ``web-token`` in the state dir."""
+    allowed_origins: Strings = ()
+    """Origins besides the server's own whose pages may open the event stream or post
+    requests, e.g. ``"http://192.168.1.20:8080"``."""
+    max_clients: Annotated[int, Field(ge=1, le=10_000)] = 16
+    """Event-stream connections at once; more are refused with 503."""
+    client_queue: Annotated[int, Field(ge=1, le=1_000_000)] = 256
+    """Messages buffered per event-stream client; beyond this its oldest is dropped."""
+    send_timeout_s: Annotated[float, Field(gt=0, le=600, allow_inf_nan=False)] = 5.0
+    """A client that takes longer than this to take one message is disconnected."""
+    body_hz: Annotated[float, Field(ge=1, le=100, allow_inf_nan=False)] = 25.0
+    """Body-state frames per second on the event stream while the body moves."""
+
+    @field_validator("host")
+    @classmethod
+    def _has_a_host(cls, value: str) -> str:
+        if not value.strip():
+            raise ValueError("must not be empty (127.0.0.1 for this machine only)")
+        return value.strip()
+
+    @field_validator("allowed_origins")
+    @classmethod
+    def _are_origins(cls, value: tuple[str, ...]) -> tuple[str, ...]:
+        for origin in value:
+            if not re.fullmatch(r"https?://[^/\s]+", origin):
+                raise ValueError(
+                    f"{origin!r} must look like http://host:port (scheme, host, optional port; no path "
+                    "or trailing slash)"
+                )
+        return value
+
+
 # --- the whole file ---------------------------------------------------------------------
 
 
@@ -549,6 +596,7 @@ class Config(Section):
     plugins: dict[str, dict[str, Any]] = Field(default_factory=dict)
     """plugins.NAME = { ... }: free-form settings handed to that plugin."""
     voice: VoiceConfig = VoiceConfig()
+    web: WebConfig = WebConfig()
 
     _source: str = PrivateAttr(default="<defaults>")
     _base_dir: Path = PrivateAttr(default_factory=Path.cwd)

@@ -43,6 +43,7 @@ from babi.transport import Transport
 
 if TYPE_CHECKING:
     from babi.voice.input import VoiceInput
+    from babi.web.server import WebServer
 
 log = logging.getLogger(__name__)
 
@@ -82,6 +83,7 @@ class Daemon:
         self.control: ControlServer | None = None
         self.face: FaceStage | None = None
         self.voice: VoiceInput | None = None
+        self.web: WebServer | None = None
         self.command_phrases: list[str] = []
         self.announcer: Announcer | None = None
         self.followups = FollowUps(on_timeout_text=self._announce_soon)
@@ -166,6 +168,9 @@ class Daemon:
 
         self.control = ControlServer(self.socket_path, self.handlers(), group=config.daemon.socket_group)
         await self.control.start()
+        if config.web.enabled:
+            self.web = self._web_server(transport, matcher)
+            await self.web.start()
         await self.notifier.ready(status=f"listening on {self.socket_path}")
         log.info(
             "babi %s ready: socket %s, body %s, speech %s, chat %s",
@@ -255,6 +260,8 @@ class Daemon:
         await self.notifier.stopping()
         if self.control is not None:
             await self.control.close()
+        if self.web is not None:
+            await self.web.close()
         await self.tasks.close()
         await self.skill_tasks.close()
         await self.followups.close()
@@ -322,6 +329,36 @@ class Daemon:
         if frame_log is not None:
             self._closers.insert(0, _sync_closer(frame_log.close))
         return EmulatorTransport(Emulator(watchdog_s=config.emulator.watchdog_s, log=frame_log))
+
+    def _web_server(self, transport: Transport, matcher: IntentMatcher) -> WebServer:
+        from babi.web.access import token_path
+        from babi.web.body_view import body_view
+        from babi.web.server import CommandButton, WebServer
+
+        assert self.body is not None
+        config = self.config
+        language = config.daemon.language
+        buttons = [
+            CommandButton(c.name, c.phrases[language][0], c.motion) for c in matcher.commands if c.phrases.get(language)
+        ]
+        return WebServer(
+            config.web,
+            self.bus,
+            self.handlers(),
+            body=body_view(transport, self.bus, watchdog_s=config.emulator.watchdog_s),
+            face=self.face,
+            commands=buttons,
+            motions=sorted(self.body.motions),
+            token_path=token_path(config.web, resolve=config.resolve),
+            version=__version__,
+            studio=self._design_studio(),
+        )
+
+    def _design_studio(self) -> Any:
+        """The mount point of the design studio (issue 13): an aiohttp sub-application that the
+        web server serves at /design/ behind its token and Origin checks. None until
+        `babi.design.studio.create_studio_app` exists."""
+        return None
 
     def _is_speaking(self) -> bool:
         return self.speech is not None and self.speech.speaking is not None
@@ -392,6 +429,7 @@ class Daemon:
             "face": self.face.status() if self.face else None,
             "voice": self.voice.status() if self.voice else {"input": "none"},
             "pending": {"utterances": self.intents.queue.qsize(), "chat": self.intents.chat.queue.qsize()},
+            "web": self.web.status() if self.web else {"state": "disabled", "url": None},
             "plugins": self.plugins.status(),
             "skills": self._skill_status(),
             "followup": self.followups.status(),

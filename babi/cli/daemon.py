@@ -124,6 +124,11 @@ def _status(args: argparse.Namespace) -> int:
 
         at = datetime.fromtimestamp(due["due"]).astimezone().strftime("%Y-%m-%d %H:%M")
         print(f"next:   {due['kind']} {due['id']} at {at}: {due['text']}")
+    web = reply.get("web") or {}
+    if web.get("url"):
+        print(f"web:    {web['url']} (face page {web['url']}face){' - token required' if web.get('token_required') else ''}")
+    else:
+        print(f"web:    {web.get('state', 'off')}{' - ' + web['error'] if web.get('error') else ''}")
     voice = reply.get("voice") or {}
     print(f"voice:  {voice.get('input', 'none')}{' - ' + voice['error'] if voice.get('error') else ''}")
     for plugin in reply["plugins"]:
