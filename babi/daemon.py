@@ -352,6 +352,7 @@ class Daemon:
             token_path=token_path(config.web, resolve=config.resolve),
             version=__version__,
             studio=self._design_studio(),
+            spawn=self.tasks.spawn,
         )
 
     def _design_studio(self) -> Any:

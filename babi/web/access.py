@@ -107,9 +107,9 @@ class Access:
                 )
         if _changes_state(request) and not self._origin_ok(request):
             return _refuse(403, f"origin {request.headers.get(hdrs.ORIGIN)!r} may not use this babi")
-        if self.token is not None and "token" in request.query and request.method == "GET":
-            # Keep the token in a cookie and drop it from the address bar (and from history,
-            # screenshots and Referer headers).
+        if self.token is not None and "token" in request.query and _navigation(request):
+            # A page opened from the printed URL: keep the token in a cookie and drop it from
+            # the address bar (and from history, screenshots and Referer headers).
             found = web.HTTPFound(str(request.rel_url.without_query_params("token")))
             found.set_cookie(COOKIE, self.token, httponly=True, samesite="Strict", max_age=365 * 86400)
             _harden(found)
@@ -143,6 +143,14 @@ def _changes_state(request: web.Request) -> bool:
     if request.method not in (hdrs.METH_GET, hdrs.METH_HEAD, hdrs.METH_OPTIONS):
         return True
     return request.headers.get(hdrs.UPGRADE, "").lower() == "websocket"
+
+
+def _navigation(request: web.Request) -> bool:
+    return (
+        request.method == hdrs.METH_GET
+        and "text/html" in request.headers.get(hdrs.ACCEPT, "")
+        and request.headers.get(hdrs.UPGRADE, "").lower() != "websocket"
+    )
 
 
 def _refuse(status: int, message: str) -> web.Response:

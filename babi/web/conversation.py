@@ -13,8 +13,7 @@ from collections import deque
 from dataclasses import asdict, dataclass
 from typing import Any
 
-from babi.events import Event
-from babi.pipeline import IntentMatched, ReplyReady, UtteranceHeard
+from babi.events import Event, IntentMatched, ReplyReady, UtteranceHeard
 
 MAX_ENTRIES = 50
 

@@ -14,7 +14,7 @@ import errno
 import json
 import logging
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Coroutine, Mapping, Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -25,7 +25,8 @@ from aiohttp import WSMsgType, web
 from babi.control import MAX_REQUEST, Handler, dispatch
 from babi.design.face import TALK_PERIOD_MS
 from babi.errors import BabiError
-from babi.events import Event, EventBus
+from babi.events import Event, EventBus, FaceChanged
+from babi.tasks import Spawn, spawn_task
 from babi.web.access import Access, load_or_create_token
 from babi.web.body_view import BodyView
 from babi.web.clients import Client, ClientLimitError, Clients
@@ -89,6 +90,7 @@ class WebServer:
         token_path: Path | None = None,
         version: str = "",
         studio: web.Application | None = None,
+        spawn: Spawn = spawn_task,
     ) -> None:
         self.config = config
         self.bus = bus
@@ -100,6 +102,7 @@ class WebServer:
         self.token_path = token_path
         self.version = version
         self.studio = studio
+        self._spawn_task = spawn
         self.clients = Clients(limit=config.max_clients, maxsize=config.client_queue)
         self.conversation = Conversation()
         self.url: str | None = None
@@ -171,8 +174,8 @@ class WebServer:
             return token_path(self.config)
         return self.token_path
 
-    def _spawn(self, coro: Any, name: str) -> asyncio.Task[Any]:
-        task = asyncio.create_task(coro, name=f"babi-{name}")
+    def _spawn(self, coro: Coroutine[Any, Any, Any], name: str) -> asyncio.Task[Any]:
+        task = self._spawn_task(coro, name)
         self._tasks.add(task)
         task.add_done_callback(self._tasks.discard)
         return task
@@ -258,9 +261,10 @@ class WebServer:
             return web.json_response({"ok": False, "error": str(exc)}, status=503)
         client.put(dumps(hello))
         inflight: set[asyncio.Task[None]] = set()
+        sender: asyncio.Task[None] | None = None
         try:
             await ws.prepare(request)
-            sender = self._spawn(self._send(ws, client), f"web-send-{client.id}")
+            sender = asyncio.create_task(self._send(ws, client), name=f"babi-web-send-{client.id}")
             async for message in ws:
                 if message.type == WSMsgType.TEXT:
                     self._on_client_text(client, message.data, inflight)
@@ -268,13 +272,16 @@ class WebServer:
                     client.put(_error_message("binary frames are not understood; send JSON text"))
                 elif message.type == WSMsgType.ERROR:
                     log.info("web: client %s: %s", client.id, ws.exception())
-            sender.cancel()
         finally:
             self.clients.remove(client)
-            for task in inflight:
+            ended = set(inflight) | ({sender} if sender else set())
+            for task in ended:
                 task.cancel()
-            if inflight:
-                await asyncio.wait(inflight)
+            if ended:
+                await asyncio.wait(ended)
+            for task in ended:
+                if not task.cancelled() and task.exception() is not None:
+                    log.error("web: client %s: %s failed", client.id, task.get_name(), exc_info=task.exception())
             await ws.close()
         return ws
 
@@ -368,8 +375,8 @@ class WebServer:
         wall = time.time()
         if len(self.clients):
             extra: dict[str, Any] = {}
-            if type(event).__name__ == "FaceChanged":
-                extra["genes"] = self._genes(getattr(event, "emotion", ""))
+            if isinstance(event, FaceChanged):
+                extra["genes"] = self._genes(event.emotion)
             self.clients.broadcast(dumps(event_message(event, wall=wall, **extra)))
         entry = self.conversation.update(event, wall)
         if entry is not None and len(self.clients):

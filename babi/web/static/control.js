@@ -136,7 +136,8 @@ function renderEntry(entry) {
     }
   }
   const intent = entry.kind === "command" ? `command ${entry.command}` : entry.kind || "...";
-  const reply = entry.reply === null ? "..." : `${entry.reply}${entry.emotion ? ` (${entry.emotion})` : ""}`;
+  const words = entry.reply === "" ? "(no words)" : entry.reply;
+  const reply = entry.reply === null ? "..." : `${words}${entry.emotion ? ` (${entry.emotion})` : ""}`;
   row.cells[0].textContent = entry.text;
   row.cells[1].textContent = intent;
   row.cells[2].textContent = reply;

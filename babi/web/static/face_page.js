@@ -1,8 +1,8 @@
 // The face page: BaBi's designed face for the current emotion, drawn with the face model
 // (face.js, the port of babi/design/face.py). It blinks at rest, goes through the talking
 // frames a -> b -> c exactly while speech plays (speaking_started .. speaking_finished,
-// thesis Fig. 44), follows the emotion of the face stage, and says when the body is not
-// connected. ?emotion=NAME pins a design (to look at one).
+// thesis Fig. 44), shows the emotion an answer carries and follows the face stage back to
+// neutral, and says when the body is not connected. ?emotion=NAME pins a design.
 
 import { TALK_PERIOD_MS, blinking, faceParams, featuresSvg, screenSvg, talking } from "/static/face.js";
 import { babi, connect, mark } from "/static/stream.js";
@@ -47,11 +47,17 @@ function render() {
 
 function renderBanner() {
   let text = "";
+  let detail = "";
   if (!state.online) text = "babi is not reachable - reconnecting";
   else if (state.link && state.link !== "connected") {
-    text = `body not connected${state.linkDetail ? ` (${state.linkDetail})` : ""}`;
+    text = "body not connected";
+    detail = state.linkDetail;
   }
-  banner.textContent = text;
+  const title = document.createElement("strong");
+  title.textContent = text;
+  const small = document.createElement("small");
+  small.textContent = detail;
+  banner.replaceChildren(title, ...(detail ? [small] : []));
   banner.hidden = !text;
   document.body.classList.toggle("no-body", Boolean(text));
   svg.dataset.link = state.online ? state.link || "" : "offline";
@@ -120,6 +126,14 @@ function onMessage(message) {
       renderBanner();
       break;
     }
+    case "reply":
+      // The answer's emotion shows as soon as the answer is there, before its speech starts;
+      // the face stage's own "face" event, which follows, is the authority.
+      if (message.emotion && state.designs[message.emotion] && setEmotion(message.emotion, state.designs[message.emotion])) {
+        render();
+        mark(message, "emotion");
+      }
+      break;
     case "face":
       if (message.genes) state.designs[message.emotion] = message.genes;
       if (setEmotion(message.emotion, message.genes)) {
