@@ -256,7 +256,7 @@ class WebServer:
             return web.json_response({"ok": False, "error": "/events is a websocket (ws://.../events)"}, status=400)
         hello = await self._hello(request)
         try:
-            client = self.clients.add(request.remote or "?", wants_body=request.query.get("body", "1") != "0")
+            client = self.clients.add(_peer(request), wants_body=request.query.get("body", "1") != "0")
         except ClientLimitError as exc:
             return web.json_response({"ok": False, "error": str(exc)}, status=503)
         client.put(dumps(hello))
@@ -403,6 +403,13 @@ class WebServer:
             self.clients.broadcast(
                 dumps({"type": "body", "wall": time.time(), "source": self.body.source, **state}), body=True
             )
+
+
+def _peer(request: web.Request) -> str:
+    peer = request.transport.get_extra_info("peername") if request.transport else None
+    if isinstance(peer, tuple) and len(peer) >= 2:
+        return f"{peer[0]}:{peer[1]}"
+    return request.remote or "?"
 
 
 def _reply_response(reply: dict[str, Any]) -> web.Response:

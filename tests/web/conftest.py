@@ -49,8 +49,10 @@ def launch(playwright: Playwright) -> Browser:
     return playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def browser() -> Iterator[Browser]:
+    """One Chromium per test module: sync Playwright keeps an event loop running in this
+    thread while it is open, which async tests (other modules) cannot share."""
     with sync_playwright() as playwright:
         browser = launch(playwright)
         try:
@@ -71,14 +73,20 @@ class WebDaemon:
     console: list[str] = field(default_factory=list)
     context: BrowserContext | None = None
 
-    def page(self, path: str = "", viewport: dict[str, int] = PHONE) -> Page:
-        """A page in this daemon's own browser profile (pages share its cookies)."""
+    def page(self, path: str = "", viewport: dict[str, int] = PHONE, *, received: list[dict] | None = None) -> Page:
+        """A page in this daemon's own browser profile (pages share its cookies); with
+        `received`, every message its websockets get is appended there."""
         if self.context is None:
             self.context = self.browser.new_context()
         page = self.context.new_page()
         page.set_viewport_size(viewport)
         page.on("console", self._on_console)
         page.on("pageerror", lambda exc: self.console.append(f"page error: {exc}"))
+        if received is not None:
+            page.on(
+                "websocket",
+                lambda ws: ws.on("framereceived", lambda data: received.append(json.loads(data))),
+            )
         self.pages.append(page)
         page.goto(self.url + path)
         return page

@@ -208,17 +208,19 @@ def test_the_text_box_and_the_buttons_go_the_way_of_babi_say(web_factory) -> Non
 
 def test_the_live_body_view_moves_during_come_on_at_20_hz_or_more(web_factory) -> None:
     web = web_factory()
-    page = web.page("", DESKTOP)
+    received: list[dict] = []
+    page = web.page("", DESKTOP, received=received)
     wait_for_hello(page)
     assert page.evaluate("window.babi.body.source") == "shadow"  # a body on a serial line
     before = page.evaluate("window.babi.body.state")
     drawn_before = page.evaluate("window.babi.body.drawn")
+    clicked, t_click_mono = time.time(), time.monotonic()
     page.click("#commands button[data-name='come_on']")
     page.wait_for_function("() => document.getElementById('answer').textContent !== ''", timeout=10_000)
     time.sleep(2.6)  # come on: 0.9 s + 0.9 s, then still
     marks = [m for m in page.evaluate("window.babi.marks") if m["type"] == "body"]
     after = page.evaluate("window.babi.body.state")
-    moved = [m for m in marks if m["wall"] >= marks[0]["wall"]]
+    moved = [m for m in marks if m["wall"] >= clicked]
     span = moved[-1]["applied"] - moved[0]["applied"]
     rate = (len(moved) - 1) / span
     assert span > 1.5 and rate >= 20, f"{len(moved)} body frames over {span:.2f} s: {rate:.1f} Hz"
@@ -233,8 +235,19 @@ def test_the_live_body_view_moves_during_come_on_at_20_hz_or_more(web_factory) -
     while not frames_after(web, t_stop) and time.monotonic() < deadline:
         time.sleep(0.02)
     real = frames_after(web, t_stop)[-1]["state"]
-    assert abs(real["x_m"] - after["x_m"]) < 0.005 and abs(real["y_m"] - after["y_m"]) < 0.005
-    assert abs(real["heading_deg"] - after["heading_deg"]) < 1.0
+    # The pty emulator times each code when it reads it, the shadow when babi sent it (both
+    # on this host's monotonic clock). On a loaded host those differ by tens of ms, and each
+    # ms a wheel runs longer moves the body 0.2 mm or turns it 0.16 deg (one wheel at 0.2 m/s,
+    # track 70 mm): the shadow must be as close as those measured differences allow.
+    sent = [m for m in received if m["type"] == "code_sent" and m["t"] >= t_click_mono]
+    read = frames_after(web, t_click_mono)
+    assert [m["code"] for m in sent[:3]] == [f["code"] for f in read[:3]] == ["01000+", "00100+", "00000+"]
+    slack_s = sum(abs((read[i + 1]["mono"] - read[i]["mono"]) - (sent[i + 1]["t"] - sent[i]["t"])) for i in range(2))
+    off_mm = 1000 * ((real["x_m"] - after["x_m"]) ** 2 + (real["y_m"] - after["y_m"]) ** 2) ** 0.5
+    off_deg = abs(real["heading_deg"] - after["heading_deg"])
+    assert off_mm <= 1.0 + 200 * slack_s and off_deg <= 0.5 + 164 * slack_s, (
+        f"shadow {off_mm:.1f} mm, {off_deg:.1f} deg off the emulator; codes read {1000 * slack_s:.1f} ms off"
+    )
     page.screenshot(path=str(SCREENSHOTS / "web_control_desktop.png"), full_page=True)
 
 
