@@ -82,6 +82,17 @@ def test_a_bad_web_setting_in_the_file_names_file_and_line(tmp_path: Path) -> No
     assert result.returncode == 1 and f"{config}:5" in result.stderr and "web.port" in result.stderr
 
 
+def test_babi_web_url_without_a_daemon_prints_what_it_will_serve(tmp_path: Path) -> None:
+    config = tmp_path / "config.toml"
+    config.write_text("[web]\nport = 9911\n")
+    out = babi("web", "url", "--config", str(config), "--socket", str(tmp_path / "none.sock"))
+    assert out.returncode == 0 and out.stdout.strip() == "http://127.0.0.1:9911/"
+    assert "no daemon is running" in out.stderr
+    config.write_text("[web]\nenabled = false\n")
+    off = babi("web", "url", "--config", str(config), "--socket", str(tmp_path / "none.sock"))
+    assert off.returncode == 1 and "web.enabled = false" in off.stderr
+
+
 def test_the_token_is_made_once_with_mode_0600_and_a_readable_one_is_refused(tmp_path: Path) -> None:
     path = tmp_path / "state" / "web-token"
     token = load_or_create_token(path)

@@ -257,3 +257,11 @@ def test_babi_web_url_needs_no_token_on_loopback(web_factory) -> None:
     assert out.returncode == 0 and out.stdout.strip() == web.url
     face = babi("web", "url", "--face", "--socket", str(web.daemon.socket), env=web.daemon.env)
     assert face.stdout.strip() == web.url + "face"
+    status = babi("status", "--socket", str(web.daemon.socket), env=web.daemon.env).stdout
+    assert f"web:    {web.url} (face page {web.url}face)" in status
+
+
+def test_an_unknown_pinned_emotion_shows_the_live_face(web_factory) -> None:
+    web = web_factory()
+    page = web.page("face?emotion=boredom", PHONE)
+    page.wait_for_function("() => document.getElementById('face').dataset.emotion === 'sadness'", timeout=10_000)

@@ -64,9 +64,9 @@ function renderBanner() {
 }
 
 function setEmotion(name, genes) {
-  if (pinned) {
+  if (pinned && state.designs[pinned]) {
     name = pinned;
-    genes = state.designs[pinned] || null;
+    genes = state.designs[pinned];
   }
   if (!genes) return false;
   const changed = name !== state.emotion || String(genes) !== String(state.genes);
