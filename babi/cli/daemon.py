@@ -126,7 +126,9 @@ def _status(args: argparse.Namespace) -> int:
         print(f"next:   {due['kind']} {due['id']} at {at}: {due['text']}")
     web = reply.get("web") or {}
     if web.get("url"):
-        print(f"web:    {web['url']} (face page {web['url']}face){' - token required' if web.get('token_required') else ''}")
+        print(
+            f"web:    {web['url']} (face page {web['url']}face){' - token required' if web.get('token_required') else ''}"
+        )
     else:
         print(f"web:    {web.get('state', 'off')}{' - ' + web['error'] if web.get('error') else ''}")
     voice = reply.get("voice") or {}

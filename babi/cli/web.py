@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import asyncio
 import contextlib
 import socket
 import sys
 from pathlib import Path
 from urllib.parse import urlsplit, urlunsplit
 
-from babi.client import DaemonNotRunningError, request
+from babi.client import DaemonNotRunningError, request_sync
 from babi.config import load_config, socket_path
 from babi.errors import BabiError
 
@@ -26,14 +25,14 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 
 def _url(args: argparse.Namespace) -> int:
-    from babi.web.access import load_or_create_token, token_path
+    from babi.web.access import is_loopback, load_or_create_token, token_path
 
     config = load_config(args.config)
     if not config.web.enabled:
         raise BabiError("the web server is off (web.enabled = false in the config)")
     base = f"http://{_host(config.web.host)}:{config.web.port}/"
     try:
-        reply = asyncio.run(request(socket_path(config, args.socket), {"type": "status"}, timeout=5.0))
+        reply = request_sync(socket_path(config, args.socket), {"type": "status"}, timeout=5.0)
     except DaemonNotRunningError:
         print("babi: no daemon is running; this is the URL it will serve", file=sys.stderr)
     else:
@@ -43,7 +42,7 @@ def _url(args: argparse.Namespace) -> int:
         else:
             print(f"babi: the daemon's web server is {web.get('state')}: {web.get('error')}", file=sys.stderr)
     url = base + ("face" if args.face else "")
-    if not config.web.loopback:
+    if not is_loopback(config.web.host):
         url += "?token=" + load_or_create_token(token_path(config.web, resolve=config.resolve))
     print(url)
     return 0

@@ -10,6 +10,7 @@ page's scripts and websocket carry it), an ``Authorization: Bearer`` header or t
 from __future__ import annotations
 
 import hmac
+import ipaddress
 import logging
 import os
 import secrets
@@ -20,14 +21,25 @@ from urllib.parse import urlsplit
 import platformdirs
 from aiohttp import hdrs, web
 
+from babi.config import WebConfig
 from babi.errors import ConfigError
-from babi.web.config import WebConfig, is_loopback
 
 log = logging.getLogger(__name__)
 
 COOKIE = "babi_token"
 TOKEN_FILE = "web-token"
 Handler = Callable[[web.Request], Awaitable[web.StreamResponse]]
+
+
+def is_loopback(host: str) -> bool:
+    """True for names and addresses only this machine can reach."""
+    name = host.strip().strip("[]").lower()
+    if name == "localhost" or name.endswith(".localhost"):
+        return True
+    try:
+        return ipaddress.ip_address(name).is_loopback
+    except ValueError:
+        return False
 
 
 def state_dir(env: os._Environ[str] | dict[str, str] | None = None) -> Path:
@@ -87,10 +99,10 @@ class Access:
     """The checks every request passes, as one aiohttp middleware."""
 
     def __init__(self, config: WebConfig, token: str | None) -> None:
-        if not config.loopback and not token:
+        if not is_loopback(config.host) and not token:
             raise ConfigError(f"web.host = {config.host!r} is not loopback, so the web server needs a token")
         self.config = config
-        self.token = token if not config.loopback else None
+        self.token = token if not is_loopback(config.host) else None
         self.allowed_origins = {o.lower() for o in config.allowed_origins}
 
     @web.middleware

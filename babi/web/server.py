@@ -22,15 +22,15 @@ from typing import Any, Protocol
 
 from aiohttp import WSMsgType, web
 
+from babi.config import WebConfig
 from babi.control import MAX_REQUEST, Handler, dispatch
 from babi.design.face import TALK_PERIOD_MS
 from babi.errors import BabiError
 from babi.events import Event, EventBus, FaceChanged
 from babi.tasks import Spawn, spawn_task
-from babi.web.access import Access, load_or_create_token
+from babi.web.access import Access, is_loopback, load_or_create_token
 from babi.web.body_view import BodyView
 from babi.web.clients import Client, ClientLimitError, Clients
-from babi.web.config import WebConfig
 from babi.web.conversation import Conversation
 from babi.web.messages import dumps, event_message, jsonable
 
@@ -116,7 +116,7 @@ class WebServer:
 
     async def start(self) -> None:
         """Bind and serve; a bind that fails leaves the server off with `error` set."""
-        token = None if self.config.loopback else load_or_create_token(self._token_path())
+        token = None if is_loopback(self.config.host) else load_or_create_token(self._token_path())
         access = Access(self.config, token)
         self._static = {name: (_read_static(pkg, name), ctype) for name, (pkg, ctype) in STATIC.items()}
         app = web.Application(middlewares=[access.middleware], client_max_size=MAX_REQUEST)
@@ -162,7 +162,7 @@ class WebServer:
         return {
             "state": "serving",
             "url": self.url,
-            "token_required": not self.config.loopback,
+            "token_required": not is_loopback(self.config.host),
             "clients": self.clients.status(),
             "body_view": self.body.source if self.body else None,
         }

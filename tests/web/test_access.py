@@ -13,9 +13,9 @@ import aiohttp
 import pytest
 from playwright.sync_api import Browser, Route
 
+from babi.config import WebConfig
 from babi.errors import ConfigError
-from babi.web.access import load_or_create_token
-from babi.web.config import WebConfig, is_loopback
+from babi.web.access import is_loopback, load_or_create_token
 from tests.conftest import babi
 from tests.web.conftest import DESKTOP, PHONE, run_async
 
@@ -55,30 +55,32 @@ async def ws_status(url: str, headers: dict[str, str] | None = None) -> int:
 def test_loopback_is_told_apart_from_other_binds() -> None:
     assert all(is_loopback(h) for h in ("127.0.0.1", "127.3.0.1", "::1", "[::1]", "localhost", "LOCALHOST"))
     assert not any(is_loopback(h) for h in ("0.0.0.0", "::", "192.168.1.20", "babi.local", "10.0.0.1"))
-    assert WebConfig().loopback and not WebConfig(host="0.0.0.0").loopback
+    assert is_loopback(WebConfig().host)
 
 
 @pytest.mark.parametrize(
     ("fields", "message"),
     [
-        ({"port": 70000}, "web.port must be 0..65535"),
-        ({"host": " "}, "web.host must not be empty"),
-        ({"max_clients": 0}, "web.max_clients must be >= 1"),
-        ({"client_queue": 0}, "web.client_queue must be >= 1"),
-        ({"body_hz": 500.0}, "web.body_hz must be within 1..100"),
-        ({"send_timeout_s": 0.0}, "web.send_timeout_s must be > 0"),
-        ({"allowed_origins": ("http://a.example/",)}, "web.allowed_origins"),
+        ({"port": 70000}, "web.port: must be 0..65535, got 70000"),
+        ({"host": " "}, "web.host: must not be empty"),
+        ({"max_clients": 0}, "web.max_clients: must be 1..10000, got 0"),
+        ({"client_queue": 0}, "web.client_queue: must be 1..1000000"),
+        ({"body_hz": 500.0}, "web.body_hz: must be <= 100"),
+        ({"send_timeout_s": 0.0}, "web.send_timeout_s: must be > 0"),
+        ({"allowed_origins": ("http://a.example/",)}, "web.allowed_origins: 'http://a.example/' must look like"),
+        ({"port": True}, "web.port: must be a whole number"),
     ],
 )
 def test_bad_web_settings_name_the_key(fields: dict, message: str) -> None:
-    with pytest.raises(ConfigError, match=message.replace(".", r"\.")):
+    with pytest.raises(ConfigError) as error:
         WebConfig(**fields)
+    assert str(error.value).startswith(message) and error.value.key == message.split(":")[0]
 
 
 def test_a_bad_web_setting_in_the_file_names_file_and_line(tmp_path: Path) -> None:
     config = tmp_path / "config.toml"
     config.write_text('[daemon]\nlanguage = "en"\n\n[web]\nport = 99999\n')
-    result = babi("status", "--config", str(config), "--socket", str(tmp_path / "none.sock"))
+    result = babi("web", "url", "--config", str(config), "--socket", str(tmp_path / "none.sock"))
     assert result.returncode == 1 and f"{config}:5" in result.stderr and "web.port" in result.stderr
 
 

@@ -17,12 +17,11 @@ import pytest
 from aiohttp import web
 
 from babi.client import request
-from babi.config import parse_config
+from babi.config import WebConfig, parse_config
 from babi.daemon import Daemon
 from babi.events import UtteranceHeard
 from babi.speech.player import RecordingPlayer
 from babi.transport.emulator import EmulatorTransport
-from babi.web.config import WebConfig
 from babi.web.server import WebServer
 from firmware_emulator.emulator import Emulator
 
