@@ -10,6 +10,7 @@ from playwright.sync_api import Page
 
 from babi.design import face as face_py
 from babi.design.store import EMOTIONS, DesignStore
+from firmware_emulator.emulator import Emulator
 from tests.conftest import babi
 from tests.web.conftest import DESKTOP, PHONE, PHONE_LANDSCAPE, SCREENSHOTS, WebDaemon
 from tests.web.svg_compare import mismatches
@@ -43,6 +44,15 @@ def drawn_face(page: Page) -> str:
 
 def wait_for_hello(page: Page) -> None:
     page.wait_for_function("() => document.querySelectorAll('#commands button').length > 0", timeout=10_000)
+
+
+def replay(timing: list[tuple[str, float]]) -> dict:
+    """Where an emulator ends, at rest, fed these codes at these (monotonic) times."""
+    emulator = Emulator(start_time=timing[0][1])
+    for code, t in timing:
+        emulator.feed(code.encode(), t)
+    emulator.advance(timing[-1][1] + 1.0)
+    return emulator.state()
 
 
 def frames_after(web: WebDaemon, t0: float) -> list[dict]:
@@ -235,19 +245,20 @@ def test_the_live_body_view_moves_during_come_on_at_20_hz_or_more(web_factory) -
     while not frames_after(web, t_stop) and time.monotonic() < deadline:
         time.sleep(0.02)
     real = frames_after(web, t_stop)[-1]["state"]
-    # The pty emulator times each code when it reads it, the shadow when babi sent it (both
-    # on this host's monotonic clock). On a loaded host those differ by tens of ms, and each
-    # ms a wheel runs longer moves the body 0.2 mm or turns it 0.16 deg (one wheel at 0.2 m/s,
-    # track 70 mm): the shadow must be as close as those measured differences allow.
-    sent = [m for m in received if m["type"] == "code_sent" and m["t"] >= t_click_mono]
-    read = frames_after(web, t_click_mono)
-    assert [m["code"] for m in sent[:3]] == [f["code"] for f in read[:3]] == ["01000+", "00100+", "00000+"]
-    slack_s = sum(abs((read[i + 1]["mono"] - read[i]["mono"]) - (sent[i + 1]["t"] - sent[i]["t"])) for i in range(2))
-    off_mm = 1000 * ((real["x_m"] - after["x_m"]) ** 2 + (real["y_m"] - after["y_m"]) ** 2) ** 0.5
-    off_deg = abs(real["heading_deg"] - after["heading_deg"])
-    assert off_mm <= 1.0 + 200 * slack_s and off_deg <= 0.5 + 164 * slack_s, (
-        f"shadow {off_mm:.1f} mm, {off_deg:.1f} deg off the emulator; codes read {1000 * slack_s:.1f} ms off"
-    )
+    # The shadow is an emulator fed the codes at the times babi sent them; the emulator
+    # behind the pty got them when it read them (both on this host's monotonic clock). On a
+    # loaded host those differ by tens of ms, so each is checked against a replay of its own
+    # timing, and the two may differ by what those milliseconds make. The emulator's result
+    # also depends a little on how its time was cut into advance() calls (the remainder step;
+    # up to 0.5 deg and 1 mm on this motion with random cuts of 0.1-30 ms): hence 1 deg, 2 mm.
+    sent = [(m["code"], m["t"]) for m in received if m["type"] == "code_sent" and m["t"] >= t_click_mono]
+    read = [(f["code"], f["mono"]) for f in frames_after(web, t_click_mono)]
+    assert [c for c, _ in sent[:3]] == [c for c, _ in read[:3]] == ["01000+", "00100+", "00000+"]
+    for name, drawn, timing in (("shadow", after, sent[:3]), ("pty emulator", real, read[:3])):
+        expected = replay(timing)
+        off_mm = 1000 * ((drawn["x_m"] - expected["x_m"]) ** 2 + (drawn["y_m"] - expected["y_m"]) ** 2) ** 0.5
+        off_deg = abs(drawn["heading_deg"] - expected["heading_deg"])
+        assert off_mm < 2.0 and off_deg < 1.0, f"{name}: {off_mm:.2f} mm, {off_deg:.2f} deg off its replay {timing}"
     page.screenshot(path=str(SCREENSHOTS / "web_control_desktop.png"), full_page=True)
 
 
