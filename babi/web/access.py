@@ -14,7 +14,7 @@ import ipaddress
 import logging
 import os
 import secrets
-from collections.abc import Awaitable, Callable
+from collections.abc import Awaitable, Callable, Mapping
 from pathlib import Path
 from urllib.parse import urlsplit
 
@@ -42,7 +42,7 @@ def is_loopback(host: str) -> bool:
         return False
 
 
-def state_dir(env: os._Environ[str] | dict[str, str] | None = None) -> Path:
+def state_dir(env: Mapping[str, str] | None = None) -> Path:
     """systemd's StateDirectory= (``$STATE_DIRECTORY``), else the user's state dir."""
     env = os.environ if env is None else env
     if env.get("STATE_DIRECTORY"):

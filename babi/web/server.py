@@ -28,7 +28,7 @@ from babi.design.face import TALK_PERIOD_MS
 from babi.errors import BabiError
 from babi.events import Event, EventBus, FaceChanged
 from babi.tasks import Spawn, spawn_task
-from babi.web.access import Access, is_loopback, load_or_create_token
+from babi.web.access import Access, is_loopback, load_or_create_token, token_path
 from babi.web.body_view import BodyView
 from babi.web.clients import Client, ClientLimitError, Clients
 from babi.web.conversation import Conversation
@@ -116,7 +116,9 @@ class WebServer:
 
     async def start(self) -> None:
         """Bind and serve; a bind that fails leaves the server off with `error` set."""
-        token = None if is_loopback(self.config.host) else load_or_create_token(self._token_path())
+        token = None
+        if not is_loopback(self.config.host):
+            token = load_or_create_token(self.token_path or token_path(self.config))
         access = Access(self.config, token)
         self._static = {name: (_read_static(pkg, name), ctype) for name, (pkg, ctype) in STATIC.items()}
         app = web.Application(middlewares=[access.middleware], client_max_size=MAX_REQUEST)
@@ -166,13 +168,6 @@ class WebServer:
             "clients": self.clients.status(),
             "body_view": self.body.source if self.body else None,
         }
-
-    def _token_path(self) -> Path:
-        if self.token_path is None:
-            from babi.web.access import token_path
-
-            return token_path(self.config)
-        return self.token_path
 
     def _spawn(self, coro: Coroutine[Any, Any, Any], name: str) -> asyncio.Task[Any]:
         task = self._spawn_task(coro, name)
