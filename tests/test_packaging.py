@@ -37,6 +37,9 @@ def test_wheel_has_the_motions_tunes_and_builtin_plugins(tmp_path: Path) -> None
         "babi_plugins/smalltalk.py",
         "babi_plugins/motions.toml",
         "firmware_emulator/body.py",
+        "babi/web/static/face.html",
+        "babi/web/static/control.js",
+        "babi/design/face.js",
     ):
         assert name in names, name
     entry_points = next(n for n in names if n.endswith("entry_points.txt"))

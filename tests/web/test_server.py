@@ -142,7 +142,10 @@ async def test_garbage_on_the_websocket_gets_an_error_and_the_daemon_lives(daemo
     async with aiohttp.ClientSession() as http, http.ws_connect(url(daemon, "events?body=0")) as ws:
         await messages_until(ws, lambda got: got)
         await ws.send_str('{"type": "say", "text": "' + "a" * 70_000 + '"}')  # over 64 KiB
-        closed = await ws.receive(timeout=5)
+        async with asyncio.timeout(5):
+            closed = await ws.receive()
+            while closed.type == aiohttp.WSMsgType.TEXT:  # events of the "open" still on their way
+                closed = await ws.receive()
         assert closed.type in (aiohttp.WSMsgType.CLOSE, aiohttp.WSMsgType.CLOSED, aiohttp.WSMsgType.CLOSING)
         assert ws.close_code == aiohttp.WSCloseCode.MESSAGE_TOO_BIG
     assert (await request(daemon.socket_path, {"type": "say", "text": "open"}))["ok"] is True
