@@ -330,7 +330,7 @@ class Daemon:
             self._closers.insert(0, _sync_closer(frame_log.close))
         return EmulatorTransport(Emulator(watchdog_s=config.emulator.watchdog_s, log=frame_log))
 
-    def _web_server(self, transport: Transport, matcher: IntentMatcher) -> WebServer:
+    def _web_server(self, transport: Transport, matcher: MultilingualMatcher) -> WebServer:
         from babi.web.access import token_path
         from babi.web.body_view import body_view
         from babi.web.server import CommandButton, WebServer
@@ -349,7 +349,7 @@ class Daemon:
             face=self.face,
             commands=buttons,
             motions=sorted(self.body.motions),
-            token_path=token_path(config.web, resolve=config.resolve),
+            token_path=token_path(config),
             version=__version__,
             studio=self._design_studio(),
             spawn=self.tasks.spawn,

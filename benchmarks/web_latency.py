@@ -56,7 +56,7 @@ def start(tmp: Path) -> tuple[subprocess.Popen, subprocess.Popen, Path, str]:
     daemon = subprocess.Popen(
         [sys.executable, "-m", "babi", "run", "--config", str(config), "--socket", str(sock), "--port", pty],
         stderr=subprocess.DEVNULL,
-        env={**os.environ, "STATE_DIRECTORY": str(tmp / "state")},
+        env={**os.environ, "BABI_STATE_DIR": str(tmp / "state")},
     )
     deadline = time.monotonic() + 30
     url = None

@@ -43,7 +43,7 @@ def _url(args: argparse.Namespace) -> int:
             print(f"babi: the daemon's web server is {web.get('state')}: {web.get('error')}", file=sys.stderr)
     url = base + ("face" if args.face else "")
     if not is_loopback(config.web.host):
-        url += "?token=" + load_or_create_token(token_path(config.web, resolve=config.resolve))
+        url += "?token=" + load_or_create_token(token_path(config))
     print(url)
     return 0
 

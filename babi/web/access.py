@@ -14,14 +14,13 @@ import ipaddress
 import logging
 import os
 import secrets
-from collections.abc import Awaitable, Callable, Mapping
+from collections.abc import Awaitable, Callable
 from pathlib import Path
 from urllib.parse import urlsplit
 
-import platformdirs
 from aiohttp import hdrs, web
 
-from babi.config import WebConfig
+from babi.config import Config, WebConfig, state_dir
 from babi.errors import ConfigError
 
 log = logging.getLogger(__name__)
@@ -42,16 +41,11 @@ def is_loopback(host: str) -> bool:
         return False
 
 
-def state_dir(env: Mapping[str, str] | None = None) -> Path:
-    """systemd's StateDirectory= (``$STATE_DIRECTORY``), else the user's state dir."""
-    env = os.environ if env is None else env
-    if env.get("STATE_DIRECTORY"):
-        return Path(env["STATE_DIRECTORY"].split(":")[0])
-    return Path(platformdirs.user_state_dir("babi"))
-
-
-def token_path(config: WebConfig, *, resolve: Callable[[str], Path] = Path) -> Path:
-    return resolve(config.token_file) if config.token_file else state_dir() / TOKEN_FILE
+def token_path(config: Config) -> Path:
+    """``web.token_file``, else ``web-token`` in babi's state dir (`babi.config.state_dir`)."""
+    if config.web.token_file:
+        return config.resolve(config.web.token_file)
+    return state_dir(config) / TOKEN_FILE
 
 
 def load_or_create_token(path: Path) -> str:

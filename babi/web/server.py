@@ -27,8 +27,9 @@ from babi.control import MAX_REQUEST, Handler, dispatch
 from babi.design.face import TALK_PERIOD_MS
 from babi.errors import BabiError
 from babi.events import Event, EventBus, FaceChanged
+from babi.paths import resolve_state_dir
 from babi.tasks import Spawn, spawn_task
-from babi.web.access import Access, is_loopback, load_or_create_token, token_path
+from babi.web.access import TOKEN_FILE, Access, is_loopback, load_or_create_token
 from babi.web.body_view import BodyView
 from babi.web.clients import Client, ClientLimitError, Clients
 from babi.web.conversation import Conversation
@@ -118,7 +119,7 @@ class WebServer:
         """Bind and serve; a bind that fails leaves the server off with `error` set."""
         token = None
         if not is_loopback(self.config.host):
-            token = load_or_create_token(self.token_path or token_path(self.config))
+            token = load_or_create_token(self.token_path or resolve_state_dir() / TOKEN_FILE)
         access = Access(self.config, token)
         self._static = {name: (_read_static(pkg, name), ctype) for name, (pkg, ctype) in STATIC.items()}
         app = web.Application(middlewares=[access.middleware], client_max_size=MAX_REQUEST)

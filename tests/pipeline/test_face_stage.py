@@ -40,9 +40,31 @@ async def test_replies_and_speech_drive_the_face(tmp_path: Path) -> None:
     finally:
         task.cancel()
         await asyncio.wait({task})
-    assert [(e.emotion, e.speaking) for e in seen] == [("sadness", False), ("sadness", True), ("sadness", False)]
+    # The answer's emotion while it is spoken, then back to the neutral design.
+    assert [(e.emotion, e.speaking) for e in seen] == [("sadness", False), ("sadness", True), ("pleasure", False)]
     assert talking != neutral and "<animate" in talking
-    assert face.status()["emotion"] == "sadness"
+    assert face.status()["emotion"] == "pleasure"
+
+
+async def test_an_answer_without_an_emotion_shows_the_neutral_face() -> None:
+    bus, seen = EventBus(), []
+    bus.add_listener(seen.append, FaceChanged)
+    face = FaceStage(FaceConfig(neutral="surprise"), bus)
+    face.load(MotionLibrary.builtin())
+    task = asyncio.create_task(face.run())
+    try:
+        await asyncio.sleep(0.05)
+        bus.publish(ReplyReady(t=0, text="Grr.", intent="chat", command=None, motion=None, emotion="anger"))
+        bus.publish(ReplyReady(t=0, text="Hello, I am BaBi.", intent="command", command="open", motion="open"))
+        bus.publish(SpeakingStarted(t=0, text="Grr."))
+        bus.publish(SpeakingFinished(t=0, text="Grr."))  # not the latest answer: the face stays
+        async with asyncio.timeout(2):
+            while len(seen) < 4:
+                await asyncio.sleep(0.01)
+    finally:
+        task.cancel()
+        await asyncio.wait({task})
+    assert [e.emotion for e in seen] == ["anger", "surprise", "surprise", "surprise"]
 
 
 def test_the_emotion_of_an_answer_comes_from_its_words() -> None:

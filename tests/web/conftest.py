@@ -130,7 +130,7 @@ def web_factory(tmp_path: Path, browser: Browser) -> Iterator:
             emulator = start_emulator(home / "frames.jsonl")
             emulators.append(emulator)
             args = ("--port", emulator.pty, *args)
-        daemon = start_daemon(home, *args, config=config, env={"STATE_DIRECTORY": str(home / "state")}, **kwargs)
+        daemon = start_daemon(home, *args, config=config, **kwargs)
         web = WebDaemon(daemon=daemon, url=web_url(daemon), browser=browser, emulator=emulator)
         started.append(web)
         return web

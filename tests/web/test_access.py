@@ -79,7 +79,7 @@ def test_bad_web_settings_name_the_key(fields: dict, message: str) -> None:
 
 def test_a_bad_web_setting_in_the_file_names_file_and_line(tmp_path: Path) -> None:
     config = tmp_path / "config.toml"
-    config.write_text('[daemon]\nlanguage = "en"\n\n[web]\nport = 99999\n')
+    config.write_text('[daemon]\nmax_pending = 8\n\n[web]\nport = 99999\n')
     result = babi("web", "url", "--config", str(config), "--socket", str(tmp_path / "none.sock"))
     assert result.returncode == 1 and f"{config}:5" in result.stderr and "web.port" in result.stderr
 
@@ -116,7 +116,7 @@ def test_a_non_loopback_bind_needs_the_token(web_factory, browser: Browser) -> N
     assert status["token_required"] is True and status["url"].startswith("http://0.0.0.0:")
     port = int(status["url"].rsplit(":", 1)[1].strip("/"))
     base = f"http://127.0.0.1:{port}"  # the tests talk over loopback only
-    state = Path(web.daemon.env["STATE_DIRECTORY"])
+    state = Path(web.daemon.env["BABI_STATE_DIR"])
     token_file = state / "web-token"
     token = token_file.read_text().strip()
     assert stat.S_IMODE(token_file.stat().st_mode) == 0o600

@@ -12,7 +12,7 @@ from babi.design import face as face_py
 from babi.design.store import EMOTIONS, DesignStore
 from firmware_emulator.emulator import Emulator
 from tests.conftest import babi
-from tests.web.conftest import DESKTOP, PHONE, PHONE_LANDSCAPE, SCREENSHOTS, WebDaemon
+from tests.web.conftest import DESKTOP, PHONE, PHONE_LANDSCAPE, SCREENSHOTS, WEB_CONFIG, WebDaemon
 from tests.web.svg_compare import mismatches
 
 SVG_OPEN = '<svg xmlns="http://www.w3.org/2000/svg" width="200" height="200" viewBox="0 0 200 200">'
@@ -96,7 +96,7 @@ def test_the_face_blinks_at_rest(web_factory) -> None:
 
 def test_are_you_happy_changes_the_face_and_the_mouth_moves_exactly_while_speech_plays(web_factory) -> None:
     # espeak-ng writes the answer to a WAV file and speaking lasts as long as that audio.
-    web = web_factory(base_config='[speech]\nengine = "wavfile"\n[audio]\nplayer = "null"\n')
+    web = web_factory(config=WEB_CONFIG + '[speech]\nengine = "wavfile"\n')
     page = web.page("face", PHONE)
     page.wait_for_function("() => document.getElementById('face').dataset.emotion === 'sadness'")
     page.evaluate(RECORD_FACE)
