@@ -183,7 +183,9 @@ def main() -> int:
     if args.json:
         print(json.dumps(result, indent=2))
     else:
-        print(f"clock check: page - host = {offset[0]:+.3f} ms (+- {offset[1]:.3f} ms), subtracted below")
+        print(
+            f"{said} say requests; clock check: page - host = {offset[0]:+.3f} ms (+- {offset[1]:.3f} ms), subtracted below"
+        )
         print(f"{'':28} {'':8} {'n':>4} {'p50':>9} {'p95':>9} {'max':>9}")
         for name, key in (
             ("face page (mouth, emotion)", "face_page"),
