@@ -28,7 +28,9 @@ from firmware_emulator.emulator import Emulator
 
 async def start(tmp_path: Path, web_config: str = "") -> Daemon:
     config = parse_config(
-        '[speech]\nengine = "null"\n[web]\nport = 0\n' + web_config + '[face]\nneutral = "sadness"\n',
+        '[daemon]\nstate_dir = "state"\n[speech]\nengine = "null"\n[web]\nport = 0\n'
+        + web_config
+        + '[face]\nneutral = "sadness"\n',
         base_dir=tmp_path,
     )
     daemon = Daemon(
@@ -274,7 +276,9 @@ async def test_a_port_in_use_leaves_the_web_off_and_the_daemon_running(tmp_path:
     taken.listen()
     port = taken.getsockname()[1]
     caplog.set_level(logging.ERROR, logger="babi.web.server")
-    config = parse_config(f'[speech]\nengine = "null"\n[web]\nport = {port}\n', base_dir=tmp_path)
+    config = parse_config(
+        f'[daemon]\nstate_dir = "state"\n[speech]\nengine = "null"\n[web]\nport = {port}\n', base_dir=tmp_path
+    )
     daemon = Daemon(
         config, socket=tmp_path / "babi.sock", transport=EmulatorTransport(Emulator()), player=RecordingPlayer()
     )
