@@ -79,7 +79,7 @@ def test_bad_web_settings_name_the_key(fields: dict, message: str) -> None:
 
 def test_a_bad_web_setting_in_the_file_names_file_and_line(tmp_path: Path) -> None:
     config = tmp_path / "config.toml"
-    config.write_text('[daemon]\nmax_pending = 8\n\n[web]\nport = 99999\n')
+    config.write_text("[daemon]\nmax_pending = 8\n\n[web]\nport = 99999\n")
     result = babi("web", "url", "--config", str(config), "--socket", str(tmp_path / "none.sock"))
     assert result.returncode == 1 and f"{config}:5" in result.stderr and "web.port" in result.stderr
 
