@@ -44,6 +44,7 @@ from babi.transport import Transport
 if TYPE_CHECKING:
     from babi.mqtt.bridge import MqttBridge
     from babi.voice.input import Ears, VoiceInput
+    from babi.web.server import WebServer
 
 log = logging.getLogger(__name__)
 
@@ -85,6 +86,7 @@ class Daemon:
         self.voice: VoiceInput | None = None
         self.mqtt: MqttBridge | None = None
         self.ears: Ears | None = None
+        self.web: WebServer | None = None
         self.command_phrases: list[str] = []
         self.announcer: Announcer | None = None
         self.followups = FollowUps(on_timeout_text=self._announce_soon)
@@ -179,6 +181,9 @@ class Daemon:
         await self.control.start()
         if config.mqtt.enabled:
             self._start_mqtt(matcher)
+        if config.web.enabled:
+            self.web = self._web_server(transport, matcher)
+            await self.web.start()
         await self.notifier.ready(status=f"listening on {self.socket_path}")
         log.info(
             "babi %s ready: socket %s, body %s, speech %s, chat %s",
@@ -296,6 +301,8 @@ class Daemon:
         await self.notifier.stopping()
         if self.control is not None:
             await self.control.close()
+        if self.web is not None:
+            await self.web.close()
         await self.tasks.close()
         await self.skill_tasks.close()
         await self.followups.close()
@@ -363,6 +370,37 @@ class Daemon:
         if frame_log is not None:
             self._closers.insert(0, _sync_closer(frame_log.close))
         return EmulatorTransport(Emulator(watchdog_s=config.emulator.watchdog_s, log=frame_log))
+
+    def _web_server(self, transport: Transport, matcher: MultilingualMatcher) -> WebServer:
+        from babi.web.access import token_path
+        from babi.web.body_view import body_view
+        from babi.web.server import CommandButton, WebServer
+
+        assert self.body is not None
+        config = self.config
+        language = config.daemon.language
+        buttons = [
+            CommandButton(c.name, c.phrases[language][0], c.motion) for c in matcher.commands if c.phrases.get(language)
+        ]
+        return WebServer(
+            config.web,
+            self.bus,
+            self.handlers(),
+            body=body_view(transport, self.bus, watchdog_s=config.emulator.watchdog_s),
+            face=self.face,
+            commands=buttons,
+            motions=sorted(self.body.motions),
+            token_path=token_path(config),
+            version=__version__,
+            studio=self._design_studio(),
+            spawn=self.tasks.spawn,
+        )
+
+    def _design_studio(self) -> Any:
+        """The mount point of the design studio (issue 13): an aiohttp sub-application that the
+        web server serves at /design/ behind its token and Origin checks. None until
+        `babi.design.studio.create_studio_app` exists."""
+        return None
 
     def _is_speaking(self) -> bool:
         return self.speech is not None and self.speech.speaking is not None
@@ -443,6 +481,7 @@ class Daemon:
             if self.voice
             else {"input": "none", **(self.ears.status() if self.ears else {})},
             "pending": {"utterances": self.intents.queue.qsize(), "chat": self.intents.chat.queue.qsize()},
+            "web": self.web.status() if self.web else {"state": "disabled", "url": None},
             "plugins": self.plugins.status(),
             "skills": self._skill_status(),
             "followup": self.followups.status(),

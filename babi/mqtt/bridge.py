@@ -27,6 +27,7 @@ from typing import Any, Protocol
 import aiomqtt
 
 from babi.config import MqttConfig
+from babi.control import Handler, dispatch
 from babi.errors import BabiError
 from babi.events import (
     Event,
@@ -47,7 +48,6 @@ from babi.mqtt.discovery import IDLE, MAX_STATE, OFF, ON, CommandButton, DeviceI
 
 log = logging.getLogger(__name__)
 
-Handler = Callable[[dict[str, Any]], Awaitable[dict[str, Any]]]
 ClientFactory = Callable[..., aiomqtt.Client]
 
 MAX_PENDING = 16
@@ -279,13 +279,7 @@ class MqttBridge:
         elif kind == "face":
             request["emotion"] = payload.strip()
         t_request = asyncio.get_running_loop().time()
-        try:
-            reply = {"ok": True, **await self.handlers[kind](request)}
-        except BabiError as exc:
-            reply = {"ok": False, "error": str(exc)}
-        except Exception as exc:
-            log.exception("MQTT %s request failed", kind)
-            reply = {"ok": False, "error": f"internal error: {type(exc).__name__}: {exc}"}
+        reply = await dispatch(self.handlers, request)
         if reply["ok"] and isinstance(reply.get("motion"), str):
             self._claims.append((reply["motion"], t_request))
         if not reply["ok"]:
