@@ -32,6 +32,7 @@ EVENT_TYPES: Mapping[str, str] = {
     "MotionAborted": "motion_aborted",
     "LinkStateChanged": "link",
     "ChipNotification": "chip_notification",
+    "WakeWordDetected": "wake",
 }
 """Bus event class -> message type. An event a plugin defines gets its class name in snake case."""
 
