@@ -1,12 +1,21 @@
 """Intent matching: is an utterance one of the robot's commands, or chat? (thesis 4.2)
 
-The thesis' rule is simple on purpose: the recognised text is an instruction if it
-contains a key phrase of the command list, otherwise it is chat for the chat backend.
-babi keeps that rule and makes it robust to what a recogniser really produces: case,
-punctuation, full-width forms, spaces between Chinese characters, a longer phrase that
-contains a shorter one ("turn around" over "turn"), and negation ("don't open" is not
-an order to open). Matching is one precompiled regex scan per utterance, well under a
-millisecond, because the daemon's budget from request to first motor code is 20 ms.
+The thesis' rule was "the text contains a key phrase of the command list". Tried on what
+people say, that rule moves the body on chat ("is the shop open today" -> open, "I don't
+want to dance" -> dance), so babi asks more of a command: the *whole* utterance must be a
+command phrase with nothing but fillers around it -- a name or call before it ("BaBi",
+"hey", "okay"), a polite frame ("please", "can you", "could you", "let's") and a tail
+("please", "for me", "now", "again"). A command word inside a sentence is chat, and a
+negation ("don't dance") is not a filler, so it is chat too. Stop commands are the
+exception: a stop phrase anywhere that is not negated stops ("stop the dance"), because a
+false stop moves nothing and a missed one is a safety problem.
+
+The same phrases and fillers are what the voice front end's closed-vocabulary recognizer
+is built from (`IntentMatcher.grammar_sentences`), so a sentence the recognizer is sure of
+is a command by construction, as in Home Assistant's speech-to-phrase. Phrases and fillers
+are per language ("en", "zh"). Normalisation handles case, punctuation, full-width forms
+and the spaces a recogniser puts between Chinese characters. Matching is one precompiled
+regex per utterance, well under a millisecond.
 """
 
 from __future__ import annotations
@@ -21,7 +30,9 @@ from babi.errors import ConfigError
 
 __all__ = [
     "DEFAULT_COMMANDS",
+    "DEFAULT_FILLERS",
     "Command",
+    "Fillers",
     "Intent",
     "IntentMatcher",
     "command_phrases",
@@ -138,14 +149,32 @@ def _cmd(
 
 
 DEFAULT_COMMANDS: list[Command] = [
-    # Phrases and replies from thesis 3.4.3 (Figs. 35-40) and the dialogue of 6.2.
-    _cmd("open", ["open", "open up"], ["打开"], "open", "Hello, I am BaBi.", "你好,我叫波比。"),
-    _cmd("close", ["close", "close up", "fold up"], ["关闭", "合上"], "close"),
-    _cmd("come_on", ["come on", "come here"], ["过来"], "come_on"),
-    _cmd("dance", ["dance"], ["跳个舞", "跳舞"], "dance", "Okay!", "好的!"),
-    _cmd("sing", ["sing", "sing a song"], ["唱个歌", "唱歌"], "sing", "Okay!", "好的!"),
-    _cmd("rotate", ["rotate", "turn around", "spin"], ["转圈"], "rotation"),
-    _cmd("stop", ["stop"], ["停"], None, stop=True),
+    # Phrases and replies from thesis 3.4.3 (Figs. 35-40) and the dialogue of 6.2, with the
+    # other ways people ask for the same motion.
+    _cmd("open", ["open", "open up", "unfold"], ["打开"], "open", "Hello, I am BaBi.", "你好,我叫波比。"),
+    _cmd("close", ["close", "close up", "fold up", "shut"], ["关闭", "合上"], "close"),
+    _cmd(
+        "come_on",
+        ["come on", "come here", "come over here", "come to me", "come closer"],
+        ["过来", "到这里来"],
+        "come_on",
+    ),
+    _cmd("dance", ["dance", "do a dance", "start dancing"], ["跳个舞", "跳舞"], "dance", "Okay!", "好的!"),
+    _cmd(
+        "sing",
+        ["sing", "sing a song", "sing me a song", "sing something", "start singing"],
+        ["唱个歌", "唱歌", "唱首歌"],
+        "sing",
+        "Okay!",
+        "好的!",
+    ),
+    _cmd(
+        "rotate",
+        ["rotate", "turn around", "spin", "spin around", "do a spin"],
+        ["转圈", "转圈圈", "转个圈"],
+        "rotation",
+    ),
+    _cmd("stop", ["stop", "stop it", "stop that", "stop moving", "halt"], ["停", "停下"], None, stop=True),
 ]
 
 
@@ -157,51 +186,125 @@ def command_phrases(commands: Iterable[Command] | None = None, language: str = "
     return tuple(dict.fromkeys(p for p in phrases if p))
 
 
+@dataclass(frozen=True, slots=True)
+class Fillers:
+    """What may stand around a command phrase in one language without making it chat.
+
+    `before`: calls and polite frames ("babi", "hey", "please", "can you", "let's"), any
+    number of them in any order; `after`: tails ("please", "for me", "now"). Kept short
+    on purpose: every filler is also a path the recognizer's grammar offers.
+    """
+
+    before: tuple[str, ...] = ()
+    after: tuple[str, ...] = ()
+
+
+DEFAULT_FILLERS: dict[str, Fillers] = {
+    "en": Fillers(
+        before=(
+            "babi",
+            "hey babi",
+            "okay babi",
+            "ok babi",
+            "hi babi",
+            "hey",
+            "okay",
+            "ok",
+            "please",
+            "now",
+            "so",
+            "come on",
+            "let's",
+            "can you",
+            "could you",
+            "would you",
+            "will you",
+            "i want you to",
+            "go ahead and",
+        ),
+        after=("please", "for me", "now", "again", "babi", "right now", "okay", "thanks", "thank you"),
+    ),
+    "zh": Fillers(
+        before=("波比", "请", "你", "给我", "我想看你", "我想听你", "快", "再"),
+        after=("吧", "一下", "呀", "啊", "好吗", "好不好", "吧波比", "波比"),
+    ),
+}
+
+
+def _alternation(items: Iterable[str]) -> str:
+    return "|".join(re.escape(x) for x in sorted(set(items), key=len, reverse=True))
+
+
 class IntentMatcher:
     """Find the command an utterance asks for (config ``commands``, ``language``).
 
-    Only the phrases of `language` are matched (the recogniser runs one language at a
-    time); replies come in that language too. When several phrases occur, the longest
-    one that is not negated wins, ties going to the earliest; a stop phrase beats any
-    other ("stop the dance" stops), for safety. A later command with the same name or
-    phrase overrides an earlier one, which is how plugins replace built-ins.
+    Only the phrases and fillers of `language` are used (the recogniser runs one language
+    at a time); replies come in that language too. An utterance is a command when it is a
+    phrase with fillers around it and nothing else; a stop phrase anywhere that is not
+    negated stops, for safety. A later command with the same name or phrase overrides an
+    earlier one, which is how plugins replace built-ins.
     """
 
-    def __init__(self, commands: Iterable[Command] = DEFAULT_COMMANDS, language: str = "en") -> None:
+    def __init__(
+        self,
+        commands: Iterable[Command] = DEFAULT_COMMANDS,
+        language: str = "en",
+        fillers: Fillers | None = None,
+    ) -> None:
         self.language = language
         self.commands = merge_commands(commands)
+        self.fillers = fillers if fillers is not None else DEFAULT_FILLERS.get(language, Fillers())
         self._by_phrase: dict[str, Command] = {}
         for command in self.commands:
             for phrase in command.phrases.get(language, ()):
                 self._by_phrase[normalize_text(phrase)] = command
+        self._before = tuple(dict.fromkeys(normalize_text(f) for f in self.fillers.before if normalize_text(f)))
+        self._after = tuple(dict.fromkeys(normalize_text(f) for f in self.fillers.after if normalize_text(f)))
+        self._whole: re.Pattern[str] | None = None
+        self._stop_scan: re.Pattern[str] | None = None
         if not self._by_phrase:
-            self._scan: re.Pattern[str] | None = None
             return
-        alternatives = []
-        for phrase in sorted(self._by_phrase, key=len, reverse=True):
-            body = re.escape(phrase)
-            left = "" if _is_cjk(phrase[0]) else r"(?<!\w)"
-            right = "" if _is_cjk(phrase[-1]) else r"(?!\w)"
-            alternatives.append(f"{left}{body}{right}")
-        # A lookahead match is empty, so the scan tries every start position and finds
-        # the longest phrase at each one, overlapping matches included.
-        self._scan = re.compile(f"(?=({'|'.join(alternatives)}))")
+        cjk = any(_is_cjk(p) for p in self._by_phrase)
+        sep = r"\s*" if cjk else r"\s+"
+        before = f"(?:(?:{_alternation(self._before)}){sep})*" if self._before else ""
+        after = f"(?:{sep}(?:{_alternation(self._after)}))*" if self._after else ""
+        self._whole = re.compile(f"^{before}(?P<phrase>{_alternation(self._by_phrase)}){after}$")
+        stops = [p for p, c in self._by_phrase.items() if c.stop]
+        if stops:
+            alternatives = []
+            for phrase in sorted(stops, key=len, reverse=True):
+                left = "" if _is_cjk(phrase[0]) else r"(?<!\w)"
+                right = "" if _is_cjk(phrase[-1]) else r"(?!\w)"
+                alternatives.append(f"{left}{re.escape(phrase)}{right}")
+            self._stop_scan = re.compile(f"(?=({'|'.join(alternatives)}))")
 
     def match(self, text: str) -> Intent:
         normalized = normalize_text(text)
-        best: tuple[bool, int, str] | None = None
-        if self._scan is not None:
-            for m in self._scan.finditer(normalized):
+        if self._whole is not None and (m := self._whole.match(normalized)):
+            phrase = m.group("phrase")
+            return Intent("command", normalized, self._by_phrase[phrase], phrase, self.language)
+        if self._stop_scan is not None:
+            for m in self._stop_scan.finditer(normalized):
                 phrase = m.group(1)
-                if self._negated(normalized, m.start(1), phrase):
-                    continue
-                rank = (self._by_phrase[phrase].stop, len(phrase), phrase)
-                if best is None or rank[:2] > best[:2]:
-                    best = rank
-        if best is None:
-            return Intent("chat", normalized, language=self.language)
-        phrase = best[2]
-        return Intent("command", normalized, self._by_phrase[phrase], phrase, self.language)
+                if not self._negated(normalized, m.start(1), phrase):
+                    return Intent("command", normalized, self._by_phrase[phrase], phrase, self.language)
+        return Intent("chat", normalized, language=self.language)
+
+    @property
+    def phrases(self) -> tuple[str, ...]:
+        """Every command phrase of the language, normalised."""
+        return tuple(self._by_phrase)
+
+    def grammar_sentences(self) -> list[str]:
+        """Sentences a closed-vocabulary recognizer can be built from: each phrase alone,
+        after each `before` filler and before each `after` filler. A bigram model over them
+        (what vosk makes of a grammar) also allows chains of fillers."""
+        sentences: list[str] = []
+        for phrase in self._by_phrase:
+            sentences.append(phrase)
+            sentences += [f"{b} {phrase}" for b in self._before]
+            sentences += [f"{phrase} {a}" for a in self._after]
+        return sentences
 
     @staticmethod
     def _negated(text: str, start: int, phrase: str) -> bool:

@@ -110,9 +110,42 @@ def test_chinese_negation(text):
     assert ZH.match(text).kind == "chat", text
 
 
-def test_negation_applies_only_to_its_phrase():
-    intent = EN.match("Please do not open the box, just dance")
-    assert intent.command.name == "dance"
+@pytest.mark.parametrize(
+    "text",
+    [
+        "is the shop open today",
+        "the doors were closed early",
+        "opening hours",
+        "the closet is full of clothes",
+        "I don't want to dance",
+        "please do not open the box, just dance",
+        "my sister dances ballet",
+        "come on, that is not true",
+        "babi",
+        "hey babi",
+        "please",
+    ],
+)
+def test_command_words_inside_sentences_are_chat(text):
+    """Issue 10: a command is the whole utterance, not a command word inside a sentence."""
+    assert EN.match(text).kind == "chat", text
+
+
+@pytest.mark.parametrize(
+    ("text", "command"),
+    [
+        ("come on, dance", "dance"),
+        ("BaBi, could you open up please", "open"),
+        ("hey babi, sing me a song", "sing"),
+        ("let's dance", "dance"),
+        ("can you turn around for me", "rotate"),
+        ("okay babi stop", "stop"),
+        ("come on", "come_on"),
+        ("please please dance", "dance"),
+    ],
+)
+def test_fillers_around_a_phrase_keep_it_a_command(text, command):
+    assert EN.match(text).command.name == command
 
 
 @pytest.mark.parametrize("text", ["opener", "reopen", "disclose", "singer", "dancing", "spinach", "stopwatch"])
@@ -135,11 +168,18 @@ def test_longest_phrase_wins():
     assert matcher.match("turn").command.name == "turn"
     intent = matcher.match("please turn around")
     assert intent.command.name == "rotate" and intent.phrase == "turn around"
-    # A longer phrase that starts later still wins over an earlier, shorter one.
     wave = Command("wave", {"en": ("wave hello",)}, motion="wave")
     hello = Command("hello", {"en": ("say",)})
     m2 = IntentMatcher([hello, wave])
-    assert m2.match("say wave hello").command.name == "wave"
+    assert m2.match("wave hello").command.name == "wave"
+    # Two phrases in one utterance is not one command: chat.
+    assert m2.match("say wave hello").kind == "chat"
+
+
+def test_grammar_sentences_cover_every_phrase_with_fillers():
+    sentences = set(EN.grammar_sentences())
+    assert {"dance", "babi dance", "can you dance", "dance please", "dance for me"} <= sentences
+    assert all(EN.match(s).kind == "command" for s in sentences)
 
 
 def test_stop_beats_longer_phrases_and_always_preempts():
