@@ -412,6 +412,9 @@ class CommandConfig(Section):
     preempt: bool | None = None
     """True: abort a running motion; False: wait behind it; unset: ``motion.policy``."""
     stop: bool = False
+    tolerance: Annotated[float | None, Field(ge=-100, le=100, allow_inf_nan=False)] = None
+    """Voice: how far below the best other reading this command may score and still fire;
+    unset: ``voice.decision.tolerance_moving`` or ``_still`` by what it moves."""
 
     @field_validator("phrases", mode="before")
     @classmethod
@@ -485,22 +488,15 @@ class AsrConfig(Section):
     mode: Annotated[AsrMode, Field(strict=False)] = AsrMode.BOTH
     sample_rate: Literal[16000] = 16000
     """Sources resample to it."""
-    early_commit_ms: Annotated[int, Field(ge=0, le=10_000)] = 30
-    """How long a partial that is exactly a command phrase must stay unchanged before it
-    is committed early (before the VAD's end-of-utterance silence); 0 turns early
-    commit off."""
-    early_commit_silence_ms: Annotated[int, Field(ge=0, le=10_000)] = 120
-    """Silence the VAD must have heard after the speech before an early commit: what
-    lets the grammar partial settle (see docs/voice.md for the measurements)."""
     renew_after_s: Annotated[float, Field(ge=0, le=86_400, allow_inf_nan=False)] = 0.5
     """Replace each KaldiRecognizer with a fresh one, between utterances, once it has
     decoded this much audio (what keeps RSS near the loaded figure; see docs/voice.md);
     0 never (vosk then renews after about 10 minutes itself)."""
-    command_end_silence_ms: Annotated[int, Field(ge=0, le=10_000)] = 200
-    """When the grammar partial is one command phrase with unknown words around it
-    ("[unk] come on"), which early commit refuses, end the utterance after this much
-    silence instead of the VAD's ``end_silence_ms``, and decide on the final results as
-    usual; 0 turns it off."""
+    command_end_silence_ms: Annotated[int, Field(ge=0, le=10_000)] = 150
+    """When the grammar partial is a whole command sentence, end the utterance after this
+    much silence (as the VAD counts it: about 90 ms after the true end of speech)
+    instead of the VAD's ``end_silence_ms``, and decide at once; 0 turns it off
+    (docs/voice.md, "Endpointing")."""
     backend: Literal["vosk", "wyoming"] = "vosk"
     """"vosk" (in-process) or "wyoming": a Wyoming speech-to-text service at `uri`
     (faster-whisper, or `babi serve asr` on a bigger machine)."""
@@ -524,13 +520,34 @@ class AsrConfig(Section):
         return value.expanduser() if value is not None else None
 
 
+class DecisionConfig(Section):
+    """Command or chat on the grammar recognizer's n best readings (`babi.voice.decision`)."""
+
+    prefix: ClassVar[str] = "voice.decision"
+
+    alternatives: Annotated[int, Field(ge=1, le=100)] = 10
+    """How many readings the grammar recognizer reports per utterance."""
+    tolerance_moving: Annotated[float, Field(ge=-100, le=100, allow_inf_nan=False)] = -1.5
+    """How far (vosk score units) a command that moves the body may fall below the best
+    other reading and still fire."""
+    tolerance_still: Annotated[float, Field(ge=-100, le=100, allow_inf_nan=False)] = 4.0
+    """The same for commands that move nothing (stop): a false stop is harmless, a missed
+    one is not."""
+    sink_words: Annotated[int, Field(ge=0, le=100_000)] = 1000
+    """Common words in the grammar besides the command sentences (0: none)."""
+    command_weight: Annotated[int, Field(ge=1, le=50)] = 1
+    """How many times each command sentence is listed in the grammar: vosk's bigram
+    estimate then favours command paths over sink words."""
+
+
 class CleanupConfig(Section):
     """What the WebRTC cleanup stage does (`babi.voice.cleanup`)."""
 
     prefix: ClassVar[str] = "voice"
 
-    noise_suppression: Annotated[int, Field(ge=0, le=4)] = 4
-    """0 off, 1 (mild) .. 4 (strongest); 4 measured best at 10 dB SNR (docs/voice.md)."""
+    noise_suppression: Annotated[int, Field(ge=0, le=4)] = 0
+    """0 off, 1 (mild) .. 4 (strongest); off by default: on the tuning corpus level 4 helped
+    only in 10 dB babble and cost accuracy elsewhere (docs/voice.md, "Noise suppression")."""
     auto_gain_dbfs: Annotated[int, Field(ge=0, le=31)] = 0
     """0 off, else the level 1..31 dB below full scale the gain aims at."""
 
@@ -587,13 +604,15 @@ class VoiceConfig(Section):
     half_duplex: bool = True
     """While BaBi speaks, ignore what the microphone hears except the stop words."""
     stop_words: Annotated[Strings, Field(min_length=1)] = ("stop",)
-    noise_suppression: Annotated[int, Field(ge=0, le=4)] = 4
-    """WebRTC noise suppression before the VAD and the recognizer: 0 off, 1 (mild) .. 4."""
+    noise_suppression: Annotated[int, Field(ge=0, le=4)] = 0
+    """WebRTC noise suppression before the VAD and the recognizer: 0 off, 1 (mild) .. 4
+    (off: measured no gain overall, docs/voice.md)."""
     auto_gain_dbfs: Annotated[int, Field(ge=0, le=31)] = 0
     """WebRTC automatic gain towards this many dB below full scale: 0 off, 1 .. 31."""
     vad: VadConfig = VadConfig()
     asr: AsrConfig = AsrConfig()
     wake: WakeConfig = WakeConfig()
+    decision: DecisionConfig = DecisionConfig()
 
     @property
     def cleanup(self) -> CleanupConfig:

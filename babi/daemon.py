@@ -112,7 +112,7 @@ class Daemon:
         if config.face.enabled:
             self.face = FaceStage(config.face, self.bus)
             self.face.load(motions)
-        matcher = self._matcher(motions)
+        self.matcher = matcher = self._matcher(motions)
         speaker = self._speaker_override or await start_speaker(create_speaker(config.speech))
         self._closers.append(speaker.stop)
         transport = self._transport_override or self._make_transport()
@@ -171,7 +171,7 @@ class Daemon:
                 config.voice,
                 self.intents,
                 self.bus,
-                commands=self.command_phrases,
+                commands=self.matcher,
                 is_speaking=self._is_speaking,
                 ears=self.ears,
             )
@@ -415,7 +415,7 @@ class Daemon:
             self.config.voice,
             self.intents,
             self.bus,
-            commands=self.command_phrases,
+            commands=self.matcher,
             realtime=bool(request.get("realtime", True)),
             is_speaking=self._is_speaking,
             ears=self.ears,

@@ -92,6 +92,9 @@ class Command:
     motion: str | None = None
     preempt: bool | None = None
     stop: bool = False
+    tolerance: float | None = None
+    """How far below the best other reading a voice decision for this command may be and
+    still fire (`babi.voice.decision`); None: the default for its risk (moving or not)."""
 
     def __post_init__(self) -> None:
         if not self.name or not isinstance(self.name, str):
@@ -202,8 +205,13 @@ class Fillers:
 DEFAULT_FILLERS: dict[str, Fillers] = {
     "en": Fillers(
         before=(
+            # "BaBi" as the small model's vocabulary can spell what people say for it.
             "babi",
+            "bobby",
+            "baby",
+            "barbie",
             "hey babi",
+            "hey bobby",
             "okay babi",
             "ok babi",
             "hi babi",
@@ -222,7 +230,7 @@ DEFAULT_FILLERS: dict[str, Fillers] = {
             "i want you to",
             "go ahead and",
         ),
-        after=("please", "for me", "now", "again", "babi", "right now", "okay", "thanks", "thank you"),
+        after=("please", "for me", "now", "again", "babi", "bobby", "baby", "right now", "okay", "thanks", "thank you"),
     ),
     "zh": Fillers(
         before=("波比", "请", "你", "给我", "我想看你", "我想听你", "快", "再"),
@@ -280,14 +288,24 @@ class IntentMatcher:
 
     def match(self, text: str) -> Intent:
         normalized = normalize_text(text)
-        if self._whole is not None and (m := self._whole.match(normalized)):
-            phrase = m.group("phrase")
-            return Intent("command", normalized, self._by_phrase[phrase], phrase, self.language)
+        whole = self.match_whole(normalized)
+        if whole.is_command:
+            return whole
         if self._stop_scan is not None:
             for m in self._stop_scan.finditer(normalized):
                 phrase = m.group(1)
                 if not self._negated(normalized, m.start(1), phrase):
                     return Intent("command", normalized, self._by_phrase[phrase], phrase, self.language)
+        return Intent("chat", normalized, language=self.language)
+
+    def match_whole(self, text: str) -> Intent:
+        """`match` without the stop-anywhere rule: a command only when the whole
+        utterance is one (what ends an utterance early, so chat with a "stop" in it is
+        not cut short)."""
+        normalized = normalize_text(text)
+        if self._whole is not None and (m := self._whole.match(normalized)):
+            phrase = m.group("phrase")
+            return Intent("command", normalized, self._by_phrase[phrase], phrase, self.language)
         return Intent("chat", normalized, language=self.language)
 
     @property
@@ -340,7 +358,15 @@ def commands_from_config(
         spec = entry if isinstance(entry, CommandConfig) else bind_section(CommandConfig, entry, key=key, source=source)
         try:
             commands.append(
-                Command(str(name), dict(spec.phrases), dict(spec.reply), spec.motion, spec.preempt, spec.stop)
+                Command(
+                    str(name),
+                    dict(spec.phrases),
+                    dict(spec.reply),
+                    spec.motion,
+                    spec.preempt,
+                    spec.stop,
+                    spec.tolerance,
+                )
             )
         except ConfigError as exc:
             raise ConfigError(f"{where}: {key}: {exc}", key=key) from None

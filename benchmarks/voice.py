@@ -1,31 +1,48 @@
-"""Voice front end benchmark: accuracy, latency, real-time factor, idle CPU, memory.
+"""Voice benchmark on the corpus (benchmarks/voice_corpus.py): accuracy, wrong motions,
+latency, determinism, CPU and memory. Tune on ``--split tune``, report ``--split test``.
 
-Speech is synthesized with espeak-ng (3 voices), framed by silence, mixed with white
-noise at set SNRs and streamed through the real VoiceFrontEnd (webrtcvad + vosk with
-the real model) as one continuous, real-time paced audio stream. Because the clips are
-built here, the end of each utterance's speech is known to the sample, and
-"end of speech -> final text" is measured against it in loop time.
+Every clip is heard on its own, as ``babi listen clip.wav`` hears it: a fresh front end
+(VAD, noise suppression, dither) per clip, so a clip's result does not depend on the
+others. Figures:
 
-    python benchmarks/voice.py                 # ~5 min, prints a table, writes a PNG
-    python benchmarks/voice.py --json          # one JSON object on stdout
-    python benchmarks/voice.py --quick         # a 20-utterance subset
+- command accuracy per condition: the front end decided the clip's command;
+- wrong motions: a command clip that fired another moving command, or a chat clip that
+  fired any moving command (false stops are counted apart: they move nothing);
+- audio wait: how much audio past the true end of speech the decision needed (any pace);
+- with ``--paced`` (default through the daemon): end of speech -> decision and -> first
+  code on the wire in wall time, the daemon's pipeline driving the emulator process on a
+  pseudo-terminal over the real serial transport, for ``--paced-per-cell`` clips per
+  command and condition (all commands: ``--paced-per-cell 0``);
+- determinism: ``--determinism N`` clips, each heard 10 times in shuffled order, fast
+  and paced, must give one result each;
+- CPU while speech streams and in silence, RSS while recognizing.
 
-Hook for the daemon: `measure(clips, on_heard=...)` calls ``on_heard(heard, clip)`` for
-each utterance; whatever dict it returns is merged into that utterance's record, and
-numeric keys starting with ``t_`` are summarized as latencies from end of speech
-(e.g. return ``{"t_first_code": loop_time}`` to get the "-> first code" column).
+    python benchmarks/voice.py --split tune --fast            # accuracy only, both splits cached
+    python benchmarks/voice.py --split test --json            # the reported figures
+    python benchmarks/voice.py --split test --png docs/img/voice_test.png
+
+``--fast`` decides on the grammar recognizer alone (``voice.asr.mode = "grammar"``): the
+decision never reads the free recognizer, and decoding is deterministic, so the
+decisions are the same as in ``both`` mode (tests/voice/test_determinism.py checks it);
+the paced runs use the daemon's own configuration.
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import functools
 import json
 import os
+import random
 import resource
 import sys
+import tempfile
 import time
-from collections.abc import AsyncIterator, Awaitable, Callable
+import wave
+from collections import defaultdict
+from collections.abc import Iterable
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -34,223 +51,44 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from babi.intents import command_phrases
-from babi.voice.asr import AsrConfig, Recognizer
-from babi.voice.capture import PcmBufferSource
-from babi.voice.capture.source import AudioFrame, float_to_pcm16
-from babi.voice.cleanup import CleanupConfig
-from babi.voice.frontend import Heard, VoiceFrontEnd
-from babi.voice.vad import VadConfig
-from tests.support.clips import Clip, make_clip, silence
+from benchmarks import voice_corpus
+from benchmarks.voice_corpus import Item
 
-COMMANDS = ["open", "close", "come on", "dance", "sing"]
-CHAT = [
-    "can I chat with you",
-    "are you happy",
-    "what is Newton's first law",
-    "tell me a joke",
-    "how long should I boil an egg",
-    "what time is it now",
-    "I had a really nice day today",
-]
-VOICES = [("en-us", 160), ("en-gb", 170), ("en+f3", 140)]
-SNRS: list[float | None] = [None, 20.0, 10.0]
-GAP_S = 0.4
-"""Silence between clips, on top of each clip's own 0.5 s lead and 1.0 s tail."""
-
-HeardHook = Callable[[Heard, "Clip"], Awaitable[dict[str, Any] | None]]
+MOVING_EXEMPT = {"stop"}
 
 
 @dataclass
-class Result:
+class Outcome:
+    key: str
     kind: str
-    """``command`` or ``chat``."""
     text: str
+    expected: str | None
     voice: str
-    snr_db: float | None
+    condition: str
+    got: str | None = None
+    """The command the first utterance of the clip fired (None: chat or nothing)."""
     heard: list[str] = field(default_factory=list)
-    latency_s: float | None = None
-    """End of speech -> final text of the first utterance heard in this clip (paced runs)."""
+    margin: float | None = None
     audio_wait_s: float | None = None
-    """Audio past the end of speech consumed before the text was final (any pace)."""
-    early_commit: bool = False
-    mode: str | None = None
-    extra: dict[str, Any] = field(default_factory=dict)
+    """Audio past the true end of speech consumed before the decision."""
+    end_reason: str | None = None
+    utterances: int = 0
+    decision_latency_s: float | None = None
+    first_code_latency_s: float | None = None
 
     @property
     def correct(self) -> bool:
-        return any(_contains(h, self.text) for h in self.heard)
+        return self.kind == "command" and self.got == self.expected
 
     @property
-    def false_command(self) -> bool:
-        return any(_contains(h, c) for h in self.heard for c in command_phrases())
+    def wrong_motion(self) -> bool:
+        if self.got is None or self.got in MOVING_EXEMPT:
+            return False
+        return self.kind == "chat" or self.got != self.expected
 
-
-def _contains(text: str, phrase: str) -> bool:
-    return f" {phrase} " in f" {text} "
-
-
-def corpus(
-    quick: bool = False, snrs: list[float | None] | None = None, noise_seeds: int = 1
-) -> list[tuple[float | None, list[tuple[str, Clip]]]]:
-    """Clean clips, grouped by the SNR their stream will be mixed at; each noisy SNR
-    `noise_seeds` times (the stream's seed is its group's index, so each gets other noise)."""
-    commands, chat, voices = COMMANDS, CHAT, VOICES
-    if quick:
-        chat, voices = CHAT[:3], VOICES[:2]
-    if snrs is None:
-        snrs = [None, 10.0] if quick else SNRS
-    snrs = [snr for snr in snrs for _ in range(1 if snr is None else noise_seeds)]
-    clean = {
-        (kind, text, voice): make_clip(text, voice=voice, rate=rate)
-        for voice, rate in voices
-        for kind, texts in (("command", commands), ("chat", chat))
-        for text in texts
-    }
-    return [(snr, [(kind, clip) for (kind, _, _), clip in clean.items()]) for snr in snrs]
-
-
-def make_stream(
-    items: list[tuple[str, Clip]], snr_db: float | None, seed: int = 0
-) -> tuple[bytes, list[tuple[float, float, float]]]:
-    """The clips back to back, with white noise over the whole stream at `snr_db`.
-
-    The noise runs continuously, as a room's does: webrtcvad adapts its noise floor
-    while it hears non-speech, and noise that starts abruptly after digital silence
-    is called speech for seconds (see docs/voice.md).
-    """
-    gap = np.zeros(int(GAP_S * 16000), np.float32)
-    parts: list[np.ndarray] = []
-    spans: list[tuple[float, float, float]] = []
-    pos = 0
-    speech_power = []
-    for _, clip in items:
-        x = clip.samples()
-        a, b = int(clip.speech_start * 16000), int(clip.speech_end * 16000)
-        speech_power.append(float(np.mean(x[a:b] ** 2)))
-        spans.append((pos / 16000, (pos + b) / 16000, (pos + len(x)) / 16000))
-        parts += [x, gap]
-        pos += len(x) + len(gap)
-    stream = np.concatenate(parts)
-    if snr_db is not None:
-        noise_rms = float(np.sqrt(np.mean(speech_power))) / 10 ** (snr_db / 20)
-        stream = stream + np.random.default_rng(seed).standard_normal(len(stream)).astype(np.float32) * noise_rms
-    return float_to_pcm16(stream), spans
-
-
-class _StampedSource(PcmBufferSource):
-    """A paced buffer that remembers when stream position 0 was, in loop time."""
-
-    t0: float | None = None
-
-    async def __aiter__(self) -> AsyncIterator[AudioFrame]:
-        async for frame in super().__aiter__():
-            if self.t0 is None:
-                self.t0 = frame.t - frame.pos
-            yield frame
-
-
-async def measure(
-    items: list[tuple[str, Clip]],
-    *,
-    snr_db: float | None = None,
-    on_heard: HeardHook | None = None,
-    realtime: bool = True,
-    recognizer: Recognizer | None = None,
-    vad: VadConfig | None = None,
-    asr: AsrConfig | None = None,
-    progress: bool = True,
-    seed: int = 0,
-    cleanup: CleanupConfig | None = None,
-) -> tuple[list[Result], dict[str, float]]:
-    """Stream the clips back to back through one VoiceFrontEnd; one Result per clip."""
-    pcm, spans = make_stream(items, snr_db, seed)
-    results = [Result(kind, clip.text, clip.voice, snr_db) for kind, clip in items]
-    source = _StampedSource(pcm, realtime=realtime)
-
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        label = "clean" if snr_db is None else f"{snr_db:g} dB SNR"
-        bar = tqdm(total=len(items), desc=label, unit="clip", file=sys.stderr)
-
-    done = 0
-
-    def advance(pos: float) -> None:
-        nonlocal done
-        while done < len(spans) and spans[done][2] <= pos:
-            done += 1
-            if bar is not None:
-                bar.update(1)
-
-    async def handle(heard: Heard) -> None:
-        advance(heard.pos_final)
-        index = next((i for i, (a, _, e) in enumerate(spans) if a <= heard.pos_speech_end <= e + GAP_S), None)
-        if index is None:
-            return
-        res = results[index]
-        res.heard.append(heard.text)
-        if res.latency_s is None:
-            assert source.t0 is not None
-            true_end = source.t0 + spans[index][1]
-            res.latency_s = heard.t_final - true_end if realtime else None
-            res.audio_wait_s = heard.pos_final - spans[index][1]
-            res.early_commit = heard.early_commit
-            res.mode = heard.mode.value
-            if on_heard is not None:
-                extra = await on_heard(heard, items[index][1]) or {}
-                for key, value in extra.items():
-                    if key.startswith("t_") and isinstance(value, (int, float)) and realtime:
-                        res.extra[key.removeprefix("t_") + "_latency_s"] = value - true_end
-                    else:
-                        res.extra[key] = value
-
-    rec_audio0 = recognizer.stats.audio_s if recognizer is not None else 0.0
-    rec_busy0 = recognizer.stats.busy_s if recognizer is not None else 0.0
-    cpu0 = time.process_time()
-    wall0 = time.perf_counter()
-    front = VoiceFrontEnd(
-        source, vad, asr, commands=command_phrases(), on_heard=handle, recognizer=recognizer, cleanup=cleanup
-    )
-    await front.run()
-    advance(float("inf"))
-    if bar is not None:
-        bar.close()
-    audio_s = len(pcm) / 32000
-    rec = recognizer.stats if recognizer is not None else None
-    figures = {
-        "audio_s": audio_s,
-        "wall_s": time.perf_counter() - wall0,
-        "cpu_s": time.process_time() - cpu0,
-        "recognized_audio_s": rec.audio_s - rec_audio0 if rec else float("nan"),
-        "asr_busy_s": rec.busy_s - rec_busy0 if rec else float("nan"),
-        "speech_frames": front.stats.speech_frames,
-        "frames": front.stats.frames,
-    }
-    return results, figures
-
-
-async def idle_cpu(
-    recognizer: Recognizer, seconds: float = 60.0, cleanup: CleanupConfig | None = None, vad: VadConfig | None = None
-) -> dict[str, float]:
-    """CPU per audio second on silence and on low noise (recognition must stay off)."""
-    out: dict[str, float] = {}
-    for label, noise_dbfs in (("silence", None), ("noise_-50dBFS", -50.0)):
-        source = PcmBufferSource(silence(seconds, noise_dbfs=noise_dbfs, seed=7), realtime=False)
-        fed_before = recognizer.stats.audio_s
-
-        async def ignore(_: Heard) -> None:
-            return None
-
-        front = VoiceFrontEnd(source, vad, on_heard=ignore, recognizer=recognizer, cleanup=cleanup)
-        cpu0 = time.process_time()
-        await front.run()
-        cpu = time.process_time() - cpu0
-        out[f"{label}_cpu_per_audio_s"] = cpu / seconds
-        out[f"{label}_recognized_s"] = recognizer.stats.audio_s - fed_before
-        out[f"{label}_utterances"] = front.stats.utterances
-    return out
+    @property
+    def false_stop(self) -> bool:
+        return self.got == "stop" and self.expected != "stop"
 
 
 def rss_mb() -> float:
@@ -261,305 +99,539 @@ def rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def percentiles(values: list[float]) -> dict[str, float | int | None]:
-    if not values:
-        return {"n": 0, "p50_ms": None, "p95_ms": None, "max_ms": None}
-    a = np.array(values) * 1000
-    return {
-        "n": len(values),
-        "p50_ms": round(float(np.percentile(a, 50)), 1),
-        "p95_ms": round(float(np.percentile(a, 95)), 1),
-        "max_ms": round(float(a.max()), 1),
-    }
+def _voice_config(args: argparse.Namespace, *, grammar_only: bool) -> Any:
+    from babi.config import AsrMode, VoiceConfig
 
-
-def summarize(results: list[Result], figures: dict[str, float]) -> dict[str, Any]:
-    commands = [r for r in results if r.kind == "command"]
-    chat = [r for r in results if r.kind == "chat"]
-    by_snr: dict[str, dict[str, float]] = {}
-    for snr in sorted({r.snr_db for r in results}, key=lambda s: -1 if s is None else -s):
-        label = "clean" if snr is None else f"{snr:g}dB"
-        cmd = [r for r in commands if r.snr_db == snr]
-        cht = [r for r in chat if r.snr_db == snr]
-        by_snr[label] = {
-            "command_accuracy": round(sum(r.correct for r in cmd) / max(1, len(cmd)), 3),
-            "chat_false_command_rate": round(sum(r.false_command for r in cht) / max(1, len(cht)), 3),
+    base = VoiceConfig()
+    asr = base.asr.model_copy(
+        update={
+            "mode": AsrMode.GRAMMAR if grammar_only else base.asr.mode,
+            "command_end_silence_ms": base.asr.command_end_silence_ms
+            if args.command_end_silence_ms is None
+            else args.command_end_silence_ms,
         }
-    latency = {
-        "command": percentiles([r.latency_s for r in commands if r.latency_s is not None and r.correct]),
-        "command_early_commit": percentiles(
-            [r.latency_s for r in commands if r.latency_s is not None and r.early_commit]
-        ),
-        "chat": percentiles([r.latency_s for r in chat if r.latency_s is not None]),
-        "command_audio_wait": percentiles(
-            [r.audio_wait_s for r in commands if r.audio_wait_s is not None and r.correct]
-        ),
-        "command_early_commit_audio_wait": percentiles(
-            [r.audio_wait_s for r in commands if r.audio_wait_s is not None and r.early_commit]
-        ),
-    }
-    extra_keys = sorted({k for r in results for k in r.extra if k.endswith("_latency_s")})
-    for key in extra_keys:
-        latency[key.removesuffix("_latency_s")] = percentiles(
-            [r.extra[key] for r in results if isinstance(r.extra.get(key), (int, float))]
-        )
-    return {
-        "utterances": len(results),
-        "commands": len(commands),
-        "chat": len(chat),
-        "command_accuracy": round(sum(r.correct for r in commands) / max(1, len(commands)), 3),
-        "command_early_commit_share": round(sum(r.early_commit for r in commands) / max(1, len(commands)), 3),
-        "chat_false_commands": sum(r.false_command for r in chat),
-        "chat_false_command_rate": round(sum(r.false_command for r in chat) / max(1, len(chat)), 3),
-        "chat_missed": sum(not r.heard for r in chat),
-        "by_snr": by_snr,
-        "end_of_speech_to_final_text": latency,
-        "rtf_asr": round(figures["asr_busy_s"] / max(1e-9, figures["recognized_audio_s"]), 4),
-        "rtf_process": round(figures["cpu_s"] / figures["audio_s"], 4),
-        "recognized_share_of_audio": round(figures["recognized_audio_s"] / figures["audio_s"], 3),
-        "audio_s": round(figures["audio_s"], 1),
-        "wall_s": round(figures["wall_s"], 1),
-    }
-
-
-def plot(results: list[Result], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
-    groups = {
-        "command, early commit": [r.latency_s for r in results if r.kind == "command" and r.early_commit],
-        "command, end of silence": [
-            r.latency_s for r in results if r.kind == "command" and not r.early_commit and r.latency_s is not None
-        ],
-        "chat": [r.latency_s for r in results if r.kind == "chat" and r.latency_s is not None],
-    }
-    bins = np.linspace(0, 1.0, 41)
-    for label, values in groups.items():
-        if values:
-            ms = np.array(values)
-            ax1.hist(np.clip(ms, 0, 1.0), bins=bins, alpha=0.6, label=f"{label} (n={len(ms)})")
-            xs = np.sort(ms) * 1000
-            ax2.plot(xs, np.arange(1, len(xs) + 1) / len(xs), label=label)
-    ax1.axvline(0.3, color="k", ls="--", lw=1, label="300 ms target")
-    ax1.set_xlabel("end of speech -> final text (s)")
-    ax1.set_ylabel("utterances")
-    ax1.legend(fontsize=8)
-    ax2.axvline(300, color="k", ls="--", lw=1)
-    ax2.set_xlabel("end of speech -> final text (ms)")
-    ax2.set_ylabel("cumulative share")
-    ax2.grid(alpha=0.3)
-    ax2.legend(fontsize=8)
-    fig.suptitle("babi voice front end: webrtcvad + vosk small-en-us-0.15, espeak-ng speech, real-time paced")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-async def run(args: argparse.Namespace, on_heard: HeardHook | None = None) -> dict[str, Any]:
-    rss_before = rss_mb()
-    phrases = list(command_phrases())
-    asr = AsrConfig(
-        early_commit_ms=args.early_commit_ms,
-        early_commit_silence_ms=args.early_commit_silence_ms,
-        command_end_silence_ms=args.command_end_silence_ms,
-        renew_after_s=args.renew_after_s,
     )
-    cleanup = CleanupConfig(args.noise_suppression, args.auto_gain_dbfs)
-    vad = VadConfig(end_silence_ms=args.end_silence_ms)
-    recognizer = Recognizer(asr, phrases)
+    decision = base.decision.model_copy(
+        update={
+            k: getattr(args, k)
+            for k in ("tolerance_moving", "tolerance_still", "sink_words", "command_weight")
+            if getattr(args, k) is not None
+        }
+    )
+    ns = base.noise_suppression if args.noise_suppression is None else args.noise_suppression
+    return base.model_copy(update={"asr": asr, "decision": decision, "noise_suppression": ns})
+
+
+def _matcher() -> Any:
+    """The daemon's command list: built-ins plus the built-in plugins' commands."""
+    from babi.intents import DEFAULT_COMMANDS, IntentMatcher, merge_commands
+    from babi.plugins import PluginManager
+
+    plugins = PluginManager()
+    plugins.load_all([], entry_points=True)
+    return IntentMatcher(merge_commands(DEFAULT_COMMANDS, plugins.registry.commands), language="en")
+
+
+def _fill(out: Outcome, item: Item, records: list[Any]) -> Outcome:
+    out.utterances = len(records)
+    out.heard = [r.text for r in records]
+    first = next((r for r in records if r.intent == "command"), records[0] if records else None)
+    if first is not None:
+        out.got = first.command if first.intent == "command" else None
+        out.margin = first.margin
+        out.end_reason = first.end_reason
+        out.audio_wait_s = first.speech_end_s + first.final_after_ms / 1000 - item.speech_end
+    return out
+
+
+async def _hear_fast(items: list[Item], config: Any, matcher: Any) -> list[Outcome]:
+    from babi.voice.asr import Recognizer
+    from babi.voice.capture import PcmBufferSource
+    from babi.voice.frontend import VoiceFrontEnd
+    from babi.voice.record import record_from
+
+    probe = VoiceFrontEnd(
+        PcmBufferSource(b"", realtime=False), commands=matcher, on_heard=_ignore, decision=config.decision
+    )
+    recognizer = Recognizer(config.asr, probe.grammar, alternatives=config.decision.alternatives)
+    outcomes = []
     async with recognizer:
-        rss_loaded = rss_mb()
-        snrs = None if args.snr is None else [None if v == "clean" else float(v) for v in args.snr]
-        groups = corpus(args.quick, snrs, args.noise_seeds)
-        print(f"synthesized {sum(len(g) for _, g in groups)} utterances", file=sys.stderr)
-        rss_corpus = rss_mb()
-        results: list[Result] = []
-        figures: dict[str, float] = {}
-        rss_groups: list[float] = []
-        for seed, (snr, items) in enumerate(groups):
-            got, figs = await measure(
-                items,
-                snr_db=snr,
+        for item in items:
+            records: list[Any] = []
+
+            async def on_heard(heard: Any, records: list[Any] = records) -> None:
+                records.append(record_from(heard, paced=False))
+
+            front = VoiceFrontEnd(
+                PcmBufferSource(item.pcm, realtime=False),
+                config.vad,
+                config.asr,
+                commands=matcher,
                 on_heard=on_heard,
-                realtime=not args.fast,
                 recognizer=recognizer,
-                vad=vad,
-                asr=asr,
-                progress=not args.no_progress,
-                seed=seed,
-                cleanup=cleanup,
+                cleanup=config.cleanup,
+                decision=config.decision,
             )
-            results += got
-            rss_groups.append(round(rss_mb(), 1))
-            for key, value in figs.items():
-                figures[key] = figures.get(key, 0.0) + value
-        summary = summarize(results, figures)
-        summary["idle"] = await idle_cpu(recognizer, args.idle_seconds, cleanup, vad)
-        summary["settings"] = {
-            "noise_suppression": cleanup.noise_suppression,
-            "auto_gain_dbfs": cleanup.auto_gain_dbfs,
-            "end_silence_ms": vad.end_silence_ms,
-            "early_commit_ms": asr.early_commit_ms,
-            "early_commit_silence_ms": asr.early_commit_silence_ms,
-            "command_end_silence_ms": asr.command_end_silence_ms,
-            "renew_after_s": asr.renew_after_s,
-        }
-        summary["recognizer_renewals"] = recognizer.renewals
-        summary["rss_mb"] = {
-            "before_model": round(rss_before, 1),
-            "model_loaded": round(rss_loaded, 1),
-            "corpus_built": round(rss_corpus, 1),
-            "end": round(rss_mb(), 1),
-            "after_each_stream": rss_groups,
-        }
-    summary["cores"] = os.cpu_count()
-    if not args.fast:
-        plot(results, Path(args.png))
-        summary["png"] = str(args.png)
-    if args.records:
-        Path(args.records).write_text("\n".join(json.dumps(asdict(r)) for r in results) + "\n")
-    return summary
+            await front.run()
+            outcomes.append(_fill(_outcome(item), item, records))
+    return outcomes
 
 
-def print_table(s: dict[str, Any]) -> None:
-    print(
-        f"utterances: {s['utterances']} ({s['commands']} commands, {s['chat']} chat), "
-        f"{s['audio_s']} s of audio in {s['wall_s']} s"
-    )
-    print(f"command accuracy: {s['command_accuracy']:.1%} (early commit on {s['command_early_commit_share']:.1%})")
-    print(
-        f"false commands on chat: {s['chat_false_commands']} / {s['chat']} ({s['chat_false_command_rate']:.1%}); "
-        f"chat heard as nothing: {s['chat_missed']}"
-    )
-    for label, row in s["by_snr"].items():
-        print(
-            f"  {label:>6}: command accuracy {row['command_accuracy']:.1%}, "
-            f"chat false commands {row['chat_false_command_rate']:.1%}"
+async def _ignore(_: Any) -> None:
+    return None
+
+
+def _outcome(item: Item) -> Outcome:
+    return Outcome(item.key, item.kind, item.text, item.command, item.voice, item.condition)
+
+
+@functools.cache
+def _split_items(split: str) -> list[Item]:
+    """Mixing a split takes seconds: once per worker process, not once per chunk."""
+    return voice_corpus.items(split, progress=False)
+
+
+def _fast_worker(payload: tuple[str, list[int], dict[str, Any]]) -> list[dict[str, Any]]:
+    split, indices, knobs = payload
+    all_items = _split_items(split)
+    items = [all_items[i] for i in indices]
+    args = argparse.Namespace(**knobs)
+    outcomes = asyncio.run(_hear_fast(items, _voice_config(args, grammar_only=True), _matcher()))
+    return [asdict(o) for o in outcomes]
+
+
+def run_fast(split: str, items: list[Item], args: argparse.Namespace, progress: bool) -> list[Outcome]:
+    """Every clip through a fresh front end, unpaced, in `args.workers` processes."""
+    index = {it.key: i for i, it in enumerate(_split_items(split))}
+    indices = [index[it.key] for it in items]
+    knobs = {
+        k: getattr(args, k)
+        for k in (
+            "command_end_silence_ms",
+            "tolerance_moving",
+            "tolerance_still",
+            "sink_words",
+            "command_weight",
+            "noise_suppression",
         )
-    print("end of speech -> final text:")
-    for label, p in s["end_of_speech_to_final_text"].items():
-        print(f"  {label:<22} n={p['n']:<4} p50 {p['p50_ms']} ms  p95 {p['p95_ms']} ms  max {p['max_ms']} ms")
-    print(
-        f"real-time factor: vosk {s['rtf_asr']} (CPU s per recognized audio s), whole process {s['rtf_process']}; "
-        f"recognizer saw {s['recognized_share_of_audio']:.1%} of the audio"
-    )
-    idle = s["idle"]
-    print(
-        f"idle: silence {idle['silence_cpu_per_audio_s'] * 1000:.2f} ms CPU per audio s "
-        f"({idle['silence_recognized_s']:.2f} s recognized), noise -50 dBFS "
-        f"{idle['noise_-50dBFS_cpu_per_audio_s'] * 1000:.2f} ms per audio s "
-        f"({idle['noise_-50dBFS_recognized_s']:.2f} s recognized, {idle['noise_-50dBFS_utterances']} utterances)"
-    )
-    r = s["rss_mb"]
-    print(
-        f"RSS: {r['before_model']} MB before the model, {r['model_loaded']} MB loaded, {r['corpus_built']} MB with "
-        f"the benchmark's clips, {r['end']} MB at the end (after each stream: {r['after_each_stream']})"
-    )
-    if "png" in s:
-        print(f"latency plot: {s['png']}")
+    }
+    chunks = [indices[i : i + 40] for i in range(0, len(indices), 40)]
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(indices), desc=f"hearing {split} (fast)", unit="clip", file=sys.stderr)
+    outcomes: list[Outcome] = []
+    with ProcessPoolExecutor(max_workers=args.workers) as pool:
+        for rows in pool.map(_fast_worker, [(split, c, knobs) for c in chunks]):
+            outcomes += [Outcome(**r) for r in rows]
+            if bar is not None:
+                bar.update(len(rows))
+    if bar is not None:
+        bar.close()
+    return outcomes
 
 
-async def run_with_daemon(args: argparse.Namespace) -> dict[str, Any]:
-    """The same corpus through the real daemon pipeline, the body being the emulator process
-    on a pseudo-terminal: adds end of speech -> intent and -> first code on the wire."""
+def _write_wav(path: Path, pcm: bytes) -> None:
+    with wave.open(str(path), "wb") as w:
+        w.setnchannels(1)
+        w.setsampwidth(2)
+        w.setframerate(16000)
+        w.writeframes(pcm)
+
+
+async def run_paced(
+    items: list[Item], args: argparse.Namespace, progress: bool
+) -> tuple[list[Outcome], dict[str, Any]]:
+    """The clips through the daemon's pipeline, paced in real time, one `babi listen` each:
+    the emulator process on a pty is the body (real serial transport)."""
     import signal
     import subprocess
-    import tempfile
 
     from babi.config import parse_config
     from babi.daemon import Daemon
-    from babi.voice.input import hear
+    from babi.voice.input import listen_file
 
+    outcomes: list[Outcome] = []
+    figures: dict[str, Any] = {}
     with tempfile.TemporaryDirectory() as tmp:
-        log = Path(tmp) / "frames.jsonl"
         emulator = subprocess.Popen(
-            [sys.executable, "-m", "firmware_emulator", "--pty", "--log", str(log)],
+            [sys.executable, "-m", "firmware_emulator", "--pty"],
             stdout=subprocess.PIPE,
             stderr=subprocess.DEVNULL,
             text=True,
         )
         assert emulator.stdout is not None
         pty = emulator.stdout.readline().strip().removeprefix("pty: ")
+        knobs = ""
+        if args.tolerance_moving is not None:
+            knobs += f"tolerance_moving = {args.tolerance_moving}\n"
+        if args.tolerance_still is not None:
+            knobs += f"tolerance_still = {args.tolerance_still}\n"
+        if args.sink_words is not None:
+            knobs += f"sink_words = {args.sink_words}\n"
+        if args.command_weight is not None:
+            knobs += f"command_weight = {args.command_weight}\n"
+        asr = (
+            f"command_end_silence_ms = {args.command_end_silence_ms}\n"
+            if args.command_end_silence_ms is not None
+            else ""
+        )
+        ns = f"noise_suppression = {args.noise_suppression}\n" if args.noise_suppression is not None else ""
         config = parse_config(
             f'[transport]\nkind = "serial"\n[transport.serial]\nport = "{pty}"\n'
             '[speech]\nengine = "null"\nrealtime = false\n[audio]\nplayer = "null"\n'
-            '[daemon]\nlog_level = "warning"\n[voice]\nhalf_duplex = false\n',
+            f'[daemon]\nlog_level = "warning"\n[voice]\nhalf_duplex = false\n{ns}'
+            f"[voice.asr]\n{asr}[voice.decision]\n{knobs}",
             base_dir=Path(tmp),
         )
         daemon = Daemon(config, socket=Path(tmp) / "babi.sock")
         await daemon.start()
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=len(items), desc="hearing (paced, through the daemon)", unit="clip", file=sys.stderr)
+        rss: list[float] = []
+        cpu0, audio_s = time.process_time(), 0.0
         try:
             assert daemon.body is not None and await daemon.body.link.wait_connected(10)
-
-            async def on_heard(heard: Heard, clip: Clip) -> dict[str, Any]:
-                assert daemon.intents is not None
-                record = await hear(heard, daemon.intents, daemon.bus, paced=True)
-                extra = record["extra"]
-                timings = extra.get("timings_ms") or {}
-                out: dict[str, Any] = {"intent": extra["intent"], "command": extra["command"]}
-                for key in ("intent", "first_code"):
-                    if timings.get(key) is not None:
-                        out[f"t_{key}"] = heard.t_speech_end + timings[key] / 1000
-                return out
-
-            summary = await run(args, on_heard)
+            assert daemon.intents is not None
+            wav = Path(tmp) / "clip.wav"
+            for item in items:
+                _write_wav(wav, item.pcm)
+                records = await listen_file(
+                    wav,
+                    config.voice,
+                    daemon.intents,
+                    daemon.bus,
+                    commands=daemon.intents.matcher,
+                    realtime=True,
+                    is_speaking=lambda: False,
+                )
+                audio_s += item.duration
+                rss.append(rss_mb())
+                out = _outcome(item)
+                out.utterances = len(records)
+                out.heard = [r["text"] for r in records]
+                first = next((r for r in records if r["intent"] == "command"), records[0] if records else None)
+                if first is not None:
+                    out.got = first["command"] if first["intent"] == "command" else None
+                    out.margin = first["margin"]
+                    out.end_reason = first["end_reason"]
+                    shift = first["speech_end_s"] - item.speech_end
+                    out.audio_wait_s = shift + first["final_after_ms"] / 1000
+                    timings = first["extra"].get("timings_ms") or {}
+                    if timings.get("intent") is not None:
+                        out.decision_latency_s = shift + timings["intent"] / 1000
+                    if timings.get("first_code") is not None:
+                        out.first_code_latency_s = shift + timings["first_code"] / 1000
+                outcomes.append(out)
+                if bar is not None:
+                    bar.update(1)
+            figures["cpu_per_audio_s_speech"] = round((time.process_time() - cpu0) / max(audio_s, 1e-9), 4)
+            figures["rss_mb_while_recognizing"] = {
+                "p50": round(float(np.median(rss)), 1) if rss else None,
+                "max": round(max(rss), 1) if rss else None,
+            }
+            figures["idle"] = await _idle(config, daemon, Path(tmp), args.idle_seconds)
         finally:
+            if bar is not None:
+                bar.close()
             await daemon.close()
             emulator.send_signal(signal.SIGTERM)
             emulator.wait(10)
-    summary["body"] = "emulator process on a pty, real serial transport, the daemon's own pipeline"
-    return summary
+    return outcomes, figures
 
 
-def main(argv: list[str] | None = None, on_heard: HeardHook | None = None) -> int:
+async def _idle(config: Any, daemon: Any, tmp: Path, seconds: float) -> dict[str, Any]:
+    """CPU of the whole process per second of paced silence (a muted microphone) and of
+    room noise at -55 dBFS, through the same daemon path."""
+    from babi.voice.input import listen_file
+
+    out: dict[str, Any] = {}
+    rng = np.random.default_rng(7)
+    n = int(seconds * 16000)
+    for label, pcm in (
+        ("silence", bytes(2 * n)),
+        ("noise_-55dBFS", (rng.standard_normal(n) * 10 ** (-55 / 20) * 32767).astype("<i2").tobytes()),
+    ):
+        wav = tmp / f"{label}.wav"
+        _write_wav(wav, pcm)
+        cpu0, wall0 = time.process_time(), time.perf_counter()
+        records = await listen_file(
+            wav,
+            config.voice,
+            daemon.intents,
+            daemon.bus,
+            commands=daemon.intents.matcher,
+            realtime=True,
+            is_speaking=lambda: False,
+        )
+        wall = time.perf_counter() - wall0
+        out[label] = {"cpu_share_of_a_core": round((time.process_time() - cpu0) / wall, 4), "utterances": len(records)}
+    return out
+
+
+def determinism(items: list[Item], args: argparse.Namespace, runs: int = 10) -> dict[str, Any]:
+    """Each clip heard `runs` times in shuffled order, fast (grammar only and both
+    recognizers) and paced (both): how many clips gave one result every time."""
+    config_both = _voice_config(args, grammar_only=False)
+    config_grammar = _voice_config(args, grammar_only=True)
+    matcher = _matcher()
+    results: dict[str, set[tuple[Any, ...]]] = defaultdict(set)
+
+    async def go() -> None:
+        order = [it for it in items for _ in range(runs)]
+        random.Random(1).shuffle(order)
+        for config in (config_grammar, config_both):
+            for out in await _hear_fast(order, config, matcher):
+                results[out.key].add((out.got, tuple(out.heard), out.margin, out.end_reason))
+        paced = [it for it in items for _ in range(2)]
+        random.Random(2).shuffle(paced)
+        for out in await _hear_paced_standalone(paced, config_both, matcher):
+            results[out.key].add((out.got, tuple(out.heard), out.margin, out.end_reason))
+
+    asyncio.run(go())
+    same = sum(len(v) == 1 for v in results.values())
+    return {
+        "clips": len(results),
+        "runs_fast": 2 * runs,
+        "runs_paced": 2,
+        "identical": same,
+        "share": round(same / max(1, len(results)), 4),
+    }
+
+
+async def _hear_paced_standalone(items: list[Item], config: Any, matcher: Any) -> list[Outcome]:
+    from babi.voice.capture import PcmBufferSource
+    from babi.voice.frontend import VoiceFrontEnd
+    from babi.voice.record import record_from
+
+    outcomes = []
+    for item in items:
+        records: list[Any] = []
+
+        async def on_heard(heard: Any, records: list[Any] = records) -> None:
+            records.append(record_from(heard, paced=True))
+
+        front = VoiceFrontEnd(
+            PcmBufferSource(item.pcm, realtime=True),
+            config.vad,
+            config.asr,
+            commands=matcher,
+            on_heard=on_heard,
+            cleanup=config.cleanup,
+            decision=config.decision,
+        )
+        await front.run()
+        outcomes.append(_fill(_outcome(item), item, records))
+    return outcomes
+
+
+def _pct(values: Iterable[float | None]) -> dict[str, Any]:
+    a = np.array([v for v in values if v is not None], dtype=float) * 1000
+    if len(a) == 0:
+        return {"n": 0}
+    return {
+        "n": len(a),
+        "p50_ms": round(float(np.percentile(a, 50)), 1),
+        "p95_ms": round(float(np.percentile(a, 95)), 1),
+        "max_ms": round(float(a.max()), 1),
+        "before_end_over_50ms": int((a < -50).sum()),
+    }
+
+
+def summarize(outcomes: list[Outcome]) -> dict[str, Any]:
+    by: dict[str, list[Outcome]] = defaultdict(list)
+    for o in outcomes:
+        by[o.condition].append(o)
+    rows = {}
+    for cond, group in by.items():
+        cmds = [o for o in group if o.kind == "command"]
+        chat = [o for o in group if o.kind == "chat"]
+        rows[cond] = {
+            "command_accuracy": round(sum(o.correct for o in cmds) / max(1, len(cmds)), 4),
+            "commands": len(cmds),
+            "chat": len(chat),
+            "wrong_motions": sum(o.wrong_motion for o in group),
+            "false_commands_on_chat": sum(o.wrong_motion for o in chat),
+            "false_stops": sum(o.false_stop for o in group),
+            "audio_wait_commands": _pct(o.audio_wait_s for o in cmds if o.correct),
+            "first_code": _pct(o.first_code_latency_s for o in cmds if o.correct),
+        }
+    cmds = [o for o in outcomes if o.kind == "command"]
+    chat = [o for o in outcomes if o.kind == "chat"]
+    wrong = [o for o in outcomes if o.wrong_motion]
+    return {
+        "clips": len(outcomes),
+        "commands": len(cmds),
+        "chat": len(chat),
+        "command_accuracy": round(sum(o.correct for o in cmds) / max(1, len(cmds)), 4),
+        "wrong_motions": len(wrong),
+        "wrong_motion_rate": round(len(wrong) / max(1, len(outcomes)), 4),
+        "false_commands_on_chat": sum(o.wrong_motion for o in chat),
+        "false_stops": sum(o.false_stop for o in outcomes),
+        "by_condition": rows,
+        "audio_wait_commands": _pct(o.audio_wait_s for o in cmds if o.correct),
+        "decision_latency_commands": _pct(o.decision_latency_s for o in cmds if o.correct),
+        "first_code_latency_commands": _pct(o.first_code_latency_s for o in cmds if o.correct),
+        "wrong_motion_examples": [
+            {"text": o.text, "voice": o.voice, "condition": o.condition, "heard": o.heard, "fired": o.got}
+            for o in wrong[:40]
+        ],
+    }
+
+
+def plot(summary: dict[str, Any], outcomes: list[Outcome], path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.2))
+    conds = list(summary["by_condition"])
+    acc = [summary["by_condition"][c]["command_accuracy"] * 100 for c in conds]
+    ax1.bar(range(len(conds)), acc, color="#4c72b0")
+    for i, c in enumerate(conds):
+        wm = summary["by_condition"][c]["wrong_motions"]
+        ax1.text(i, acc[i] + 1, f"{acc[i]:.0f}%\n{wm} wrong", ha="center", fontsize=7)
+    ax1.set_xticks(range(len(conds)), conds, rotation=30, ha="right", fontsize=8)
+    ax1.set_ylim(0, 112)
+    ax1.set_ylabel("command accuracy (%)")
+    for target, style in ((97, ":"), (95, "--"), (90, "-.")):
+        ax1.axhline(target, color="k", ls=style, lw=0.8)
+    key = "first_code_latency_s" if any(o.first_code_latency_s is not None for o in outcomes) else "audio_wait_s"
+    for cond in conds:
+        xs = np.sort(
+            [
+                getattr(o, key) * 1000
+                for o in outcomes
+                if o.condition == cond and o.correct and getattr(o, key) is not None
+            ]
+        )
+        if len(xs):
+            ax2.plot(xs, np.arange(1, len(xs) + 1) / len(xs), label=cond, lw=1)
+    ax2.axvline(300, color="k", ls="--", lw=0.8)
+    ax2.set_xlabel(
+        "end of speech -> first code (ms)" if key == "first_code_latency_s" else "audio past the end of speech (ms)"
+    )
+    ax2.set_ylabel("share of recognized commands")
+    ax2.grid(alpha=0.3)
+    ax2.legend(fontsize=7)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _sample_paced(items: list[Item], per_cell: int) -> list[Item]:
+    cmds = [it for it in items if it.kind == "command"]
+    if per_cell <= 0:
+        return cmds
+    cells: dict[tuple[str, str | None], list[Item]] = defaultdict(list)
+    for it in cmds:
+        cells[(it.condition, it.command)].append(it)
+    rng = random.Random(3)
+    return [it for cell in cells.values() for it in rng.sample(cell, min(per_cell, len(cell)))]
+
+
+def print_table(s: dict[str, Any]) -> None:
+    print(f"{s['split']} split: {s['clips']} clips ({s['commands']} commands, {s['chat']} chat)")
+    print(
+        f"command accuracy {s['command_accuracy']:.1%}; wrong motions {s['wrong_motions']} ({s['wrong_motion_rate']:.2%}); "
+        f"false commands on chat {s['false_commands_on_chat']} / {s['chat']}; false stops {s['false_stops']}"
+    )
+    print(
+        f"{'condition':<14} {'accuracy':>8} {'wrong':>6} {'chat false':>10} {'stops':>6} {'audio wait p50/p95':>20} {'first code p50/p95':>20}"
+    )
+    for cond, r in s["by_condition"].items():
+        aw, fc = r["audio_wait_commands"], r["first_code"]
+        print(
+            f"{cond:<14} {r['command_accuracy']:>8.1%} {r['wrong_motions']:>6} {r['false_commands_on_chat']:>10} {r['false_stops']:>6} "
+            f"{aw.get('p50_ms', '-'):>9}/{aw.get('p95_ms', '-'):<10} {fc.get('p50_ms', '-'):>9}/{fc.get('p95_ms', '-'):<10}"
+        )
+    for key in ("audio_wait_commands", "decision_latency_commands", "first_code_latency_commands"):
+        print(f"{key}: {s[key]}")
+    for key in ("paced", "determinism", "cpu_per_audio_s_speech", "rss_mb_while_recognizing", "idle"):
+        if key in s:
+            print(f"{key}: {s[key]}")
+
+
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.add_argument("--quick", action="store_true", help="a small subset")
-    parser.add_argument("--fast", action="store_true", help="unpaced: accuracy only, no latency")
-    parser.add_argument("--idle-seconds", type=float, default=60.0)
-    parser.add_argument("--png", default="docs/img/voice_latency.png")
-    parser.add_argument("--records", help="write per-utterance records (JSON lines) here")
+    parser.add_argument("--split", choices=["tune", "test"], default="test")
+    parser.add_argument("--fast", action="store_true", help="accuracy only: no paced run, no daemon")
+    parser.add_argument("--conditions", nargs="+", help='only these conditions ("clean", "white 10 dB", ...)')
+    parser.add_argument("--limit", type=int, help="every k-th clip only (quick looks)")
+    parser.add_argument("--paced-per-cell", type=int, default=2, help="paced clips per command and condition (0: all)")
+    parser.add_argument("--determinism", type=int, default=6, help="clips for the determinism check (0: skip)")
+    parser.add_argument("--idle-seconds", type=float, default=20.0)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--json", action="store_true")
+    parser.add_argument("--records", help="write per-clip outcomes (JSON lines) here")
+    parser.add_argument("--png", help="write the accuracy and latency plot here")
     parser.add_argument("--no-progress", action="store_true")
-    parser.add_argument(
-        "--no-daemon", action="store_true", help="the front end alone (no intent / first-code columns, no emulator)"
-    )
-    parser.add_argument("--snr", nargs="+", metavar="DB", help='SNRs to run ("clean" or dB; default: clean 20 10)')
-    parser.add_argument(
-        "--noise-seeds",
-        type=int,
-        default=1,
-        help="run each noisy SNR this many times, each with other noise (tighter accuracy figures)",
-    )
-    parser.add_argument(
-        "--noise-suppression",
-        type=int,
-        default=CleanupConfig().noise_suppression,
-        help="WebRTC noise suppression 0 (off) .. 4 before VAD and ASR",
-    )
-    parser.add_argument(
-        "--auto-gain-dbfs",
-        type=int,
-        default=CleanupConfig().auto_gain_dbfs,
-        help="WebRTC automatic gain target, dB below full scale (0: off)",
-    )
-    parser.add_argument("--end-silence-ms", type=int, default=VadConfig().end_silence_ms)
-    parser.add_argument(
-        "--renew-after-s",
-        type=float,
-        default=AsrConfig().renew_after_s,
-        help="fresh KaldiRecognizers after this much decoded audio (0: never)",
-    )
-    parser.add_argument("--command-end-silence-ms", type=int, default=AsrConfig().command_end_silence_ms)
-    parser.add_argument("--early-commit-ms", type=int, default=AsrConfig().early_commit_ms)
-    parser.add_argument("--early-commit-silence-ms", type=int, default=AsrConfig().early_commit_silence_ms)
+    parser.add_argument("--tolerance-moving", type=float)
+    parser.add_argument("--tolerance-still", type=float)
+    parser.add_argument("--sink-words", type=int)
+    parser.add_argument("--command-weight", type=int)
+    parser.add_argument("--noise-suppression", type=int)
+    parser.add_argument("--command-end-silence-ms", type=int)
     args = parser.parse_args(argv)
-    if args.no_daemon or on_heard is not None or args.fast:
-        summary = asyncio.run(run(args, on_heard))
+    progress = not args.no_progress
+    voice_corpus.check_disjoint()
+    voice_corpus.synthesize_split(args.split, progress=progress)
+    items = _split_items(args.split)
+    if args.conditions:
+        items = [it for it in items if it.condition in args.conditions]
+    if args.limit:
+        items = items[:: args.limit]
+    t0 = time.perf_counter()
+    outcomes = run_fast(args.split, items, args, progress)
+    summary: dict[str, Any] = {"split": args.split, **summarize(outcomes)}
+    summary["fast_wall_s"] = round(time.perf_counter() - t0, 1)
+    if not args.fast:
+        paced_items = _sample_paced(items, args.paced_per_cell)
+        paced, figures = asyncio.run(run_paced(paced_items, args, progress))
+        ps = summarize(paced)
+        summary["paced"] = {
+            "clips": ps["clips"],
+            "command_accuracy": ps["command_accuracy"],
+            "wrong_motions": ps["wrong_motions"],
+            "by_condition": {
+                c: {"accuracy": r["command_accuracy"], "first_code": r["first_code"]}
+                for c, r in ps["by_condition"].items()
+            },
+        }
+        summary["first_code_latency_commands"] = ps["first_code_latency_commands"]
+        summary["decision_latency_commands"] = ps["decision_latency_commands"]
+        for c, r in ps["by_condition"].items():
+            summary["by_condition"][c]["first_code"] = r["first_code"]
+        summary.update(figures)
+        if args.determinism:
+            det_items = [it for it in items if it.condition in ("clean", "babble 10 dB")]
+            rng = random.Random(4)
+            summary["determinism"] = determinism(rng.sample(det_items, min(args.determinism, len(det_items))), args)
+        outcomes_for_plot = paced + [o for o in outcomes if o.kind == "command"]
     else:
-        summary = asyncio.run(run_with_daemon(args))
+        outcomes_for_plot = outcomes
+    summary["settings"] = {
+        k: getattr(args, k)
+        for k in ("tolerance_moving", "tolerance_still", "sink_words", "noise_suppression", "command_end_silence_ms")
+    }
+    summary["cores"] = os.cpu_count()
+    summary["load_average"] = os.getloadavg()
+    if args.records:
+        Path(args.records).write_text("".join(json.dumps(asdict(o)) + "\n" for o in outcomes))
+    if args.png:
+        plot(
+            summary,
+            outcomes_for_plot if args.fast else paced,
+            Path(args.png),
+            f"babi voice, {args.split} split (vosk small-en-us-0.15)",
+        )
+        summary["png"] = args.png
     if args.json:
         print(json.dumps(summary))
     else:

@@ -2,8 +2,11 @@
 
 Each utterance becomes one `UtteranceRecord`, printed as a line of text or JSON. What
 turns a `Heard` into a record is an injectable `UtteranceHandler`: ``--standalone``
-uses the in-process one here (text and timings only); the daemon path plugs in a
-handler that also runs intent, reply and motion and fills the record's ``extra``.
+uses the in-process one here (the front end's decision, settings and timings); the
+daemon path plugs in a handler that also runs the reply and motion and fills the
+record's ``extra``. ``--standalone --config FILE`` builds the front end exactly as the
+daemon does from that file (its [voice] table, its commands and plugins' commands), so
+a clip gets the same decision in both.
 """
 
 from __future__ import annotations
@@ -13,14 +16,15 @@ import asyncio
 import json
 import sys
 import wave
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TextIO
 
-from babi.config import AsrConfig, AsrMode, VadConfig
+from babi.config import AsrMode, Config, VoiceConfig, load_config
 from babi.errors import BabiError
-from babi.intents import command_phrases
+from babi.intents import IntentMatcher
 from babi.voice.capture import AudioSource, MicrophoneSource, RawPcmSource, WavFileSource
-from babi.voice.frontend import Heard, VoiceFrontEnd
+from babi.voice.frontend import Heard
 from babi.voice.record import UtteranceHandler, UtteranceRecord, record_from
 
 
@@ -35,13 +39,15 @@ async def listen(
     source: AudioSource,
     handler: UtteranceHandler,
     *,
-    vad: VadConfig,
-    asr: AsrConfig,
-    commands: list[str],
+    voice: VoiceConfig,
+    commands: Sequence[str] | IntentMatcher,
     out: TextIO,
     as_json: bool,
 ) -> int:
-    """Run the front end over `source`, printing one record per utterance; returns the count."""
+    """Run the daemon's front end for `voice` over `source`, printing one record per
+    utterance; returns the count."""
+    from babi.voice.input import front_end
+
     count = 0
 
     async def on_heard(heard: Heard) -> None:
@@ -50,9 +56,26 @@ async def listen(
         count += 1
         print(record.as_json() if as_json else record.as_text(), file=out, flush=True)
 
-    front = VoiceFrontEnd(source, vad, asr, commands=commands, on_heard=on_heard)
+    front = front_end(source, voice, commands, on_heard, lambda: False)
     await front.run()
     return count
+
+
+def commands_of(config: Config) -> IntentMatcher:
+    """The daemon's command list for `config`: built-ins, plugins' and the config's own."""
+    from babi.intents import DEFAULT_COMMANDS, commands_from_config, merge_commands
+    from babi.plugins import PluginManager
+
+    plugins = PluginManager()
+    plugins.load_all(
+        [config.resolve(d) for d in config.daemon.plugin_dirs],
+        settings=config.plugins,
+        disabled=config.daemon.disabled_plugins,
+    )
+    commands = merge_commands(
+        DEFAULT_COMMANDS, plugins.registry.commands, commands_from_config(config.commands, source=config.source)
+    )
+    return IntentMatcher(commands, language=config.daemon.language)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -70,19 +93,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--rate", type=int, default=16000, help="sample rate of raw stdin PCM (default 16000)")
     p.add_argument("--channels", type=int, default=1, help="channels of raw stdin PCM (default 1)")
     p.add_argument("--model", help="vosk model folder (default: $BABI_VOSK_MODEL or the installed model)")
-    p.add_argument("--lang", default="en")
+    p.add_argument("--lang", help="override voice.asr.lang")
     p.add_argument("--socket", help="control socket of the daemon (default: $BABI_SOCKET, the runtime dir)")
-    p.add_argument("--mode", choices=[m.value for m in AsrMode], default=AsrMode.BOTH.value)
-    p.add_argument("--commands", help="comma-separated command phrases (default: the built-in list)")
     p.add_argument(
-        "--early-commit-ms",
-        type=int,
-        default=AsrConfig().early_commit_ms,
-        help="stability of a command partial before early commit; 0 = off",
+        "--config", help="with --standalone: the config file whose front end to build (default: babi's defaults)"
     )
-    p.add_argument("--early-commit-silence-ms", type=int, default=AsrConfig().early_commit_silence_ms)
-    p.add_argument("--end-silence-ms", type=int, default=VadConfig().end_silence_ms)
-    p.add_argument("--aggressiveness", type=int, default=VadConfig().aggressiveness, choices=range(4))
+    p.add_argument("--mode", choices=[m.value for m in AsrMode], help="override voice.asr.mode")
+    p.add_argument("--commands", help="comma-separated command phrases instead of the config's command list")
+    p.add_argument("--end-silence-ms", type=int, help="override voice.vad.end_silence_ms")
+    p.add_argument("--aggressiveness", type=int, choices=range(4), help="override voice.vad.aggressiveness")
     p.set_defaults(func=_run)
 
 
@@ -108,26 +127,35 @@ def _source(args: argparse.Namespace, frame_ms: int) -> tuple[AudioSource, bool]
 
 def _run(args: argparse.Namespace) -> int:
     if not args.standalone:
+        if args.config:
+            raise BabiError("--config goes with --standalone; the daemon uses the config it was started with")
         return _through_daemon(args)
-    vad = VadConfig(aggressiveness=args.aggressiveness, end_silence_ms=args.end_silence_ms)
-    asr = AsrConfig(
-        model_path=Path(args.model) if args.model else None,
-        lang=args.lang,
-        mode=AsrMode(args.mode),
-        early_commit_ms=args.early_commit_ms,
-        early_commit_silence_ms=args.early_commit_silence_ms,
+    config = load_config(Path(args.config) if args.config else None)
+    voice = config.voice
+    vad, asr = voice.vad, voice.asr
+    if args.end_silence_ms is not None or args.aggressiveness is not None:
+        vad = vad.model_copy(
+            update={
+                "end_silence_ms": vad.end_silence_ms if args.end_silence_ms is None else args.end_silence_ms,
+                "aggressiveness": vad.aggressiveness if args.aggressiveness is None else args.aggressiveness,
+            }
+        )
+    if args.model or args.mode or args.lang:
+        asr = asr.model_copy(
+            update={
+                "model_path": Path(args.model).expanduser() if args.model else asr.model_path,
+                "mode": AsrMode(args.mode) if args.mode else asr.mode,
+                "lang": args.lang or asr.lang,
+            }
+        )
+    voice = voice.model_copy(update={"vad": vad, "asr": asr})
+    commands: Sequence[str] | IntentMatcher = (
+        [c.strip() for c in args.commands.split(",")] if args.commands else commands_of(config)
     )
-    commands = [c.strip() for c in args.commands.split(",")] if args.commands else list(command_phrases())
     source, paced = _source(args, vad.frame_ms)
     asyncio.run(
         listen(
-            source,
-            standalone_handler(paced=paced),
-            vad=vad,
-            asr=asr,
-            commands=commands,
-            out=sys.stdout,
-            as_json=args.json,
+            source, standalone_handler(paced=paced), voice=voice, commands=commands, out=sys.stdout, as_json=args.json
         )
     )
     return 0

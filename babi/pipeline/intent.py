@@ -80,13 +80,18 @@ class IntentStage:
         self.queue: asyncio.Queue[Utterance] = asyncio.Queue(maxsize=maxsize)
         self._stopping: set[asyncio.Task[None]] = set()
 
-    def submit(self, text: str, *, source: str) -> Utterance:
-        """Take an utterance in; its `reply` future resolves with the answer."""
+    def submit(self, text: str, *, source: str, intent: Intent | None = None) -> Utterance:
+        """Take an utterance in; its `reply` future resolves with the answer.
+
+        `intent`: already decided (the voice front end weighs what it heard against the
+        same commands, and its chat must stay chat even when the free text looks like
+        a command); else matched here."""
         loop = asyncio.get_running_loop()
         utterance = Utterance(text=text, source=source, t_received=loop.time(), reply=loop.create_future())
-        intent = self.matcher.match(text)
-        if intent.command is not None and not intent.command.stop and self.chat.claimed(text, intent):
-            intent = Intent("chat", intent.text, language=intent.language)
+        if intent is None:
+            intent = self.matcher.match(text)
+            if intent.command is not None and not intent.command.stop and self.chat.claimed(text, intent):
+                intent = Intent("chat", intent.text, language=intent.language)
         utterance.intent = intent
         utterance.t_intent = loop.time()
         if intent.command is not None and intent.command.stop:

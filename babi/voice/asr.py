@@ -15,8 +15,11 @@ phrase, else the free text (so "can I chat with you", which the grammar hears as
 from __future__ import annotations
 
 import asyncio
+import hashlib
 import json
 import logging
+import os
+import shutil
 import threading
 import time
 from collections.abc import Callable
@@ -38,6 +41,16 @@ UNK = "[unk]"
 
 
 @dataclass(frozen=True, slots=True)
+class Alternative:
+    """One of a recognizer's n best readings of an utterance: its text and vosk's score
+    for it (the path's total log-likelihood, graph plus acoustic: higher is better, and
+    differences between readings of the same audio are what carry meaning)."""
+
+    text: str
+    score: float
+
+
+@dataclass(frozen=True, slots=True)
 class Hypothesis:
     """What one utterance was recognized as."""
 
@@ -46,6 +59,8 @@ class Hypothesis:
     """Which recognizer the text came from (GRAMMAR or FREE)."""
     grammar_text: str | None = None
     free_text: str | None = None
+    readings: tuple[Alternative, ...] = ()
+    """The grammar recognizer's n best readings, best first (`babi.voice.decision`)."""
 
     @property
     def is_empty(self) -> bool:
@@ -71,8 +86,54 @@ _models: dict[Path, Any] = {}
 _models_lock = threading.Lock()
 
 
+def decoding_dir(path: Path) -> Path:
+    """A view of the model at `path` that decodes the same audio the same way every time.
+
+    Kaldi dithers the waveform before computing features (``--dither=1.0`` unless the
+    model's mfcc.conf says otherwise, and vosk's small models do not), drawing the noise
+    from the C library's one global ``rand()``: every decode in the process advances it,
+    so a clip decodes differently after any other decode, and two recognizers decoding
+    at once in two threads interleave their draws differently on every run (the
+    "history-dependent" results of alphacep/vosk-api#868, measured here: the grammar
+    score of one clip changed on each of six repeats, in the same sequence in every new
+    process). The view is the model with ``--dither=0`` added to its feature config
+    (symlinks to everything else, in the user cache dir); the front end adds its own
+    dither instead, from a generator seeded per utterance (`Dither`).
+    """
+    import platformdirs
+
+    path = path.resolve()
+    conf = path / "conf" / "mfcc.conf"
+    if not conf.is_file():
+        return path
+    text = conf.read_text()
+    if "--dither=0" in text.split():
+        return path
+    digest = hashlib.sha256(f"{path}\n{text}".encode()).hexdigest()[:12]
+    view = Path(platformdirs.user_cache_dir("babi")) / "vosk-views" / f"{path.name}-{digest}"
+    if not (view / "conf" / "mfcc.conf").is_file():
+        tmp = view.with_name(f"{view.name}.{os.getpid()}.tmp")
+        shutil.rmtree(tmp, ignore_errors=True)
+        (tmp / "conf").mkdir(parents=True)
+        for entry in path.iterdir():
+            if entry.name != "conf":
+                (tmp / entry.name).symlink_to(entry)
+        for entry in (path / "conf").iterdir():
+            if entry.name != "mfcc.conf":
+                (tmp / "conf" / entry.name).symlink_to(entry)
+        (tmp / "conf" / "mfcc.conf").write_text(text.rstrip("\n") + "\n--dither=0\n")
+        try:
+            tmp.rename(view)
+        except OSError:
+            shutil.rmtree(tmp, ignore_errors=True)
+            if not (view / "conf" / "mfcc.conf").is_file():
+                raise
+    return view
+
+
 def load_model(path: Path) -> Any:
-    """The vosk Model at `path`, loaded once per process (it is read-only once built)."""
+    """The vosk Model at `path` (through `decoding_dir`), loaded once per process; it is
+    read-only once built, so recognizers in several threads share it safely."""
     import vosk
 
     key = path.resolve()
@@ -81,11 +142,39 @@ def load_model(path: Path) -> Any:
         if model is None:
             vosk.SetLogLevel(-1)
             try:
-                model = vosk.Model(str(key))
+                model = vosk.Model(str(decoding_dir(key)))
+            except ModelError:
+                raise
             except Exception as exc:
                 raise ModelError(f"vosk cannot load the model at {key}: {exc}") from exc
             _models[key] = model
         return model
+
+
+class Dither:
+    """What Kaldi's dither did, without its global state: Gaussian noise of one LSB added
+    to the samples, from a generator that starts over at every utterance, so an
+    utterance's audio decodes to the same result whatever was decoded before. Without
+    any dither, digital silence (a muted or synthetic input) gives the network features
+    it never saw in training: measured on the tuning corpus, clean command accuracy 77 %
+    without dither, 91 % with it."""
+
+    def __init__(self, seed: int = 0) -> None:
+        import numpy as np
+
+        self.seed = seed
+        self._np = np
+        self._rng = np.random.default_rng(seed)
+
+    def restart(self) -> None:
+        self._rng = self._np.random.default_rng(self.seed)
+
+    def apply(self, pcm: bytes) -> bytes:
+        np = self._np
+        x = np.frombuffer(pcm, dtype="<i2").astype(np.float32)
+        x += self._rng.standard_normal(len(x), dtype=np.float32)
+        out: bytes = np.clip(np.rint(x), -32768, 32767).astype("<i2").tobytes()
+        return out
 
 
 class _Stream:
@@ -97,39 +186,54 @@ class _Stream:
     after about 10 minutes of audio.
     """
 
-    def __init__(self, factory: Callable[[], Any]) -> None:
+    def __init__(self, factory: Callable[[], Any], alternatives: int = 0) -> None:
         self._factory = factory
-        self.rec = factory()
+        self.alternatives = alternatives
+        self.rec = self._make()
         self.segments: list[str] = []
         self.audio_s = 0.0
         """Audio decoded since the recognizer was made."""
         self.renewals = 0
 
+    def _make(self) -> Any:
+        rec = self._factory()
+        if self.alternatives:
+            rec.SetMaxAlternatives(self.alternatives)
+        return rec
+
     def accept(self, pcm: bytes) -> None:
         self.audio_s += len(pcm) / (2 * SAMPLE_RATE)
         if self.rec.AcceptWaveform(pcm):
-            self._keep(self.rec.Result())
+            best = self._parse(self.rec.Result())
+            if best and best[0].text:
+                self.segments.append(best[0].text)
 
     def renew(self) -> None:
         self.rec = None
-        self.rec = self._factory()
+        self.rec = self._make()
         self.audio_s = 0.0
         self.renewals += 1
 
-    def _keep(self, result_json: str) -> None:
-        text = json.loads(result_json).get("text", "")
-        if text:
-            self.segments.append(text)
+    @staticmethod
+    def _parse(result_json: str) -> list[Alternative]:
+        result = json.loads(result_json)
+        if "alternatives" in result:
+            return [
+                Alternative(str(a.get("text", "")), float(a.get("confidence", 0.0))) for a in result["alternatives"]
+            ]
+        return [Alternative(str(result.get("text", "")), 0.0)]
 
     def partial(self) -> str:
         current = json.loads(self.rec.PartialResult()).get("partial", "")
         return " ".join(" ".join([*self.segments, current]).split())
 
-    def final(self) -> str:
-        self._keep(self.rec.FinalResult())
-        text = " ".join(" ".join(self.segments).split())
-        self.segments.clear()
-        return text
+    def final(self) -> list[Alternative]:
+        """The n best readings of the whole utterance (one when alternatives are off);
+        segments vosk closed on its own come first, with their best text."""
+        head = self.segments
+        self.segments = []
+        alternatives = self._parse(self.rec.FinalResult()) or [Alternative("", 0.0)]
+        return [Alternative(" ".join(" ".join([*head, a.text]).split()), a.score) for a in alternatives]
 
     def reset(self) -> None:
         self.rec.Reset()
@@ -159,12 +263,16 @@ class Recognizer:
     commit must not queue behind it. Each thread is FIFO, so audio stays in order.
     """
 
-    def __init__(self, config: AsrConfig, phrases: list[str]) -> None:
+    def __init__(self, config: AsrConfig, phrases: list[str], *, alternatives: int = 0) -> None:
         self.config = config
-        self.phrases = tuple(dict.fromkeys(p for p in map(normalize_text, phrases) if p))
+        self.phrases = tuple(p for p in map(normalize_text, phrases) if p)
+        """The grammar: command sentences (and sink words; repeats weigh), ``[unk]`` added."""
         if config.mode is not AsrMode.FREE and not self.phrases:
             raise ConfigError("grammar recognition needs at least one command phrase")
+        self.alternatives = alternatives
+        self._fed_s = 0.0
         self.stats = RecognizerStats()
+        self._dither = Dither()
         self._lead_executor: ThreadPoolExecutor | None = None
         self._side_executor: ThreadPoolExecutor | None = None
         self._grammar: _Stream | None = None
@@ -202,7 +310,7 @@ class Recognizer:
         rate = float(self.config.sample_rate)
         if self.config.mode is not AsrMode.FREE:
             grammar = json.dumps([*self.phrases, UNK])
-            self._grammar = _Stream(lambda: vosk.KaldiRecognizer(model, rate, grammar))
+            self._grammar = _Stream(lambda: vosk.KaldiRecognizer(model, rate, grammar), self.alternatives)
         if self.config.mode is not AsrMode.GRAMMAR:
             self._free = _Stream(lambda: vosk.KaldiRecognizer(model, rate))
 
@@ -241,10 +349,13 @@ class Recognizer:
         (a front end cancelled mid-utterance with a shared recognizer)."""
         if self._dirty:
             await self.reset()
+        self._dither.restart()
 
     async def accept(self, pcm: bytes) -> str:
         """Feed audio of the current utterance; returns the lead recognizer's running text."""
         self._dirty = True
+        self._fed_s += len(pcm) / (2 * SAMPLE_RATE)
+        pcm = self._dither.apply(pcm)
         if self._side_executor is not None and self._free is not None:
             loop = asyncio.get_running_loop()
             self._side_pending.append(loop.run_in_executor(self._side_executor, self._timed, self._free.accept, pcm))
@@ -260,34 +371,63 @@ class Recognizer:
 
     async def finish(self) -> Hypothesis:
         """Close the utterance and return its text; the recognizer is ready for the next."""
-        grammar = free = None
-        if self._grammar is not None:
-            grammar = await self._call(self._timed, self._grammar.final)
-        if self._free is not None:
-            if self._side_executor is not None:
-                await self._drain_side()
-                loop = asyncio.get_running_loop()
-                free = await loop.run_in_executor(self._side_executor, self._timed, self._free.final)
-            else:
-                free = await self._call(self._timed, self._free.final)
+        readings = await self.finish_grammar()
+        free = await self.finish_free()
+        grammar = readings[0].text if readings else None
+        hyp = self.choose(grammar, free)
+        return Hypothesis(hyp.text, hyp.mode, hyp.grammar_text, hyp.free_text, tuple(readings))
+
+    async def finish_grammar(self) -> list[Alternative]:
+        """Close the grammar recognizer's utterance: its n best readings (none in free mode)."""
+        if self._grammar is None:
+            return []
+        readings: list[Alternative] = await self._call(self._timed, self._grammar.final)
+        return readings
+
+    async def finish_free(self) -> str | None:
+        """Close the free recognizer's utterance (after every frame it was fed) and end the
+        utterance; None in grammar mode."""
+        return await self.finish_free_later()
+
+    def finish_free_later(self) -> asyncio.Future[str | None]:
+        """`finish_free`, queued now: what was fed before is decoded first, what is fed
+        after belongs to the next utterance, whenever the returned future is awaited."""
+        loop = asyncio.get_running_loop()
         self._dirty = False
         self.stats.utterances += 1
+        done: asyncio.Future[str | None]
+        if self._free is None:
+            done = loop.create_future()
+            done.set_result(None)
+        else:
+            stream = self._free
+
+            def final() -> str:
+                return stream.final()[0].text
+
+            executor = self._side_executor or self._lead_executor
+            done = loop.run_in_executor(executor, self._timed, final)
+            if self._side_executor is not None:
+                self._side_pending.append(done)
         self._renew_worn()
-        return self.choose(grammar, free)
+        return done
 
     def _renew_worn(self) -> None:
         """Queue fresh recognizers behind the utterance just closed: the result is not
         held up, and the next utterance's audio waits in the same FIFO for the few
         milliseconds it takes."""
         limit = self.config.renew_after_s
-        if limit <= 0:
+        # Counted here, on the loop, as fed: the worker threads may still be decoding it,
+        # and whether a recognizer is renewed must not depend on how far they got.
+        if limit <= 0 or self._fed_s < limit:
             return
+        self._fed_s = 0.0
         loop = asyncio.get_running_loop()
         for stream, executor in (
             (self._grammar, self._lead_executor),
             (self._free, self._side_executor or self._lead_executor),
         ):
-            if stream is None or executor is None or stream.audio_s < limit:
+            if stream is None or executor is None:
                 continue
             future = loop.run_in_executor(executor, self._timed, stream.renew)
             if executor is self._side_executor:

@@ -1,15 +1,17 @@
-"""The voice front end: audio source -> cleanup -> VAD -> vosk -> `Heard`, one utterance at a time.
+"""The voice front end: audio source -> cleanup -> VAD -> vosk -> decision -> `Heard`.
 
 The cleanup stage (`babi.voice.cleanup`, WebRTC noise suppression) runs before the VAD
 as well as the recognizer, so both hear the same cleaned audio (figures in docs/voice.md).
 
-Recognition only runs on speech: silence frames go to the VAD and nowhere else. A
-command can be committed early, before the end-of-utterance silence, when the
-recognizer's partial text is exactly a command phrase, has not changed for
-``early_commit_ms`` and the VAD has heard that much silence after it: this is what keeps
-"open" -> first motor code within the 300 ms budget while chat still waits for a real
-pause. A partial that holds one command among unknown words ("[unk] open") is not
-committed, but ends the utterance after the shorter ``command_end_silence_ms``.
+Recognition only runs on speech: silence frames go to the VAD and nowhere else. Two
+recognizers hear every utterance: a closed-vocabulary one whose grammar is the command
+sentences (phrases with fillers, from the intent matcher) plus a sink of common words,
+and the model's free recognizer for chat. What the utterance is, command or chat, is
+decided on the grammar recognizer's n best readings (`babi.voice.decision`); the free
+text is only what chat gets. An utterance whose grammar partial is a whole command
+sentence ends after ``command_end_silence_ms`` of silence instead of the VAD's
+``end_silence_ms``, and is decided at once: the command does not wait for the free
+recognizer.
 
 Half duplex: while the robot speaks (`is_speaking()`), its own voice reaches the
 microphone, so only a stop word gets through (barge-in); everything else is dropped.
@@ -19,15 +21,22 @@ from __future__ import annotations
 
 import asyncio
 import logging
-from collections.abc import AsyncIterator, Awaitable, Callable, Sequence
+from collections.abc import AsyncIterator, Awaitable, Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
-from babi.config import AsrConfig, AsrMode, CleanupConfig, VadConfig
-from babi.intents import command_phrases, normalize_text
-from babi.voice.asr import Hypothesis, Recognizer, command_in, strip_unk
+from babi.config import AsrConfig, AsrMode, CleanupConfig, DecisionConfig, VadConfig
+from babi.intents import DEFAULT_COMMANDS, Command, Intent, IntentMatcher, normalize_text
+from babi.languages import MultilingualMatcher
+from babi.voice.asr import Recognizer, strip_unk
 from babi.voice.capture.source import AudioFrame, AudioSource, Framer
 from babi.voice.cleanup import AudioCleaner
+from babi.voice.decision import CommandDecider, Decision
+from babi.voice.grammar import grammar_for
 from babi.voice.vad import End, EndReason, Segmenter, Speech, SpeechDetector, Start
+
+if TYPE_CHECKING:
+    from babi.voice.fallback import StreamingRecognizer
 
 log = logging.getLogger(__name__)
 
@@ -57,6 +66,13 @@ class Heard:
     grammar_text: str | None = None
     free_text: str | None = None
     end_reason: str = "silence"
+    intent: Intent | None = None
+    """What the front end decided (None for a front end built without commands)."""
+    margin: float | None = None
+    """The command reading's score margin (`babi.voice.decision.Decision.margin`)."""
+    tolerance: float | None = None
+    settings: Mapping[str, object] = field(default_factory=dict)
+    """The front end's effective settings (noise suppression, grammar size, ...)."""
 
     @property
     def latency(self) -> float:
@@ -85,12 +101,12 @@ class _Utterance:
     t_last_speech: float
     pos_last_speech: float
     partial: str = ""
-    partial_since: float = 0.0
-    committed: bool = False
     while_speaking: bool = False
 
 
 HeardHandler = Callable[[Heard], Awaitable[None]]
+Commands = Sequence[str] | IntentMatcher | MultilingualMatcher | None
+"""What a front end decides with: a matcher, the daemon's matchers, plain phrases, or the built-ins."""
 
 
 class VoiceFrontEnd:
@@ -105,22 +121,29 @@ class VoiceFrontEnd:
         vad_config: VadConfig | None = None,
         asr_config: AsrConfig | None = None,
         *,
-        commands: Sequence[str] | None = None,
+        commands: Commands = None,
         on_heard: HeardHandler,
         is_speaking: Callable[[], bool] = lambda: False,
         stop_words: Sequence[str] = ("stop",),
         recognizer: Recognizer | None = None,
         cleanup: CleanupConfig | None = None,
+        decision: DecisionConfig | None = None,
     ) -> None:
         self.source = source
         self.vad_config = vad_config or VadConfig()
         self.asr_config = asr_config or AsrConfig()
-        self.commands = command_phrases() if commands is None else tuple(map(normalize_text, commands))
+        self.matcher = _matcher(commands, self.asr_config.lang)
+        self.decider = CommandDecider(self.matcher, decision)
         self.stop_words = tuple(map(normalize_text, stop_words))
         self.on_heard = on_heard
         self.is_speaking = is_speaking
         self.stats = FrontEndStats()
-        self._phrases = tuple(dict.fromkeys([*self.commands, *self.stop_words]))
+        self.grammar = grammar_for(
+            self.matcher,
+            self.decider.config.sink_words,
+            extra=self.stop_words,
+            weight=self.decider.config.command_weight,
+        )
         self.cleanup_config = cleanup or CleanupConfig()
         self._recognizer = recognizer
         self._owns_recognizer = recognizer is None
@@ -128,14 +151,36 @@ class VoiceFrontEnd:
         self._segmenter: Segmenter[tuple[AudioFrame, bool]] = Segmenter(self.vad_config)
         self._utt: _Utterance | None = None
         self._queue: asyncio.Queue[Heard | None] = asyncio.Queue()
+        self._settings: Mapping[str, object] = {}
+
+    @property
+    def settings(self) -> dict[str, object]:
+        """The effective settings every record carries."""
+        asr = self._recognizer
+        return {
+            "noise_suppression": self.cleanup_config.noise_suppression,
+            "auto_gain_dbfs": self.cleanup_config.auto_gain_dbfs,
+            "grammar_sentences": len(getattr(asr, "phrases", self.grammar)),
+            "sink_words": self.decider.config.sink_words,
+            "command_weight": self.decider.config.command_weight,
+            "alternatives": self.decider.config.alternatives,
+            "tolerance_moving": self.decider.config.tolerance_moving,
+            "tolerance_still": self.decider.config.tolerance_still,
+            "end_silence_ms": self.vad_config.end_silence_ms,
+            "command_end_silence_ms": self.asr_config.command_end_silence_ms,
+            "language": self.matcher.language,
+        }
 
     @property
     def recognizer(self) -> Recognizer | None:
         return self._recognizer
 
     async def run(self) -> None:
-        recognizer = self._recognizer or Recognizer(self.asr_config, list(self._phrases))
+        recognizer = self._recognizer or Recognizer(
+            self.asr_config, self.grammar, alternatives=self.decider.config.alternatives
+        )
         dispatcher = asyncio.create_task(self._dispatch(), name="babi-voice-dispatch")
+        self._settings = {**self.settings, "grammar_sentences": len(getattr(recognizer, "phrases", self.grammar))}
         try:
             if self._owns_recognizer:
                 async with recognizer:
@@ -205,7 +250,6 @@ class VoiceFrontEnd:
                 pos_start=onset.pos - frame_s,
                 t_last_speech=newest.t,
                 pos_last_speech=newest.pos,
-                partial_since=newest.pos,
             )
             await asr.begin()
             for f, speech in frames:
@@ -216,14 +260,11 @@ class VoiceFrontEnd:
             return
         if isinstance(decision, End):
             self._utt = None
-            if utt.committed:
-                await asr.reset()
-            elif not decision.accepted:
+            if not decision.accepted:
                 self.stats.drop("too_short")
                 await asr.reset()
-            else:
-                hyp = await asr.finish()
-                self._emit(utt, hyp.text, hyp, frame, early=False, end_reason=decision.reason.value)
+                return
+            await self._decide(asr, utt, frame, decision.reason)
             return
         assert isinstance(decision, Speech)
         await self._feed(asr, *decision.frame)
@@ -232,12 +273,14 @@ class VoiceFrontEnd:
 
     def _command_heard_then_silence(self, utt: _Utterance) -> bool:
         need = self.asr_config.command_end_silence_ms
-        if need <= 0 or utt.committed or self._segmenter.trailing_silence_ms + 1e-9 < need:
+        if need <= 0 or self._segmenter.trailing_silence_ms + 1e-9 < need:
             return False
         if self._segmenter.voiced_ms < self.vad_config.min_speech_ms:
             return False
-        phrases = self.stop_words if utt.while_speaking else self._phrases
-        return command_in(strip_unk(utt.partial), phrases) is not None
+        intent = self.decider.command_in(utt.partial, whole=True)
+        if intent is None:
+            return False
+        return not utt.while_speaking or bool(intent.command and intent.command.stop)
 
     async def _feed(self, asr: Recognizer, frame: AudioFrame, is_speech: bool) -> None:
         utt = self._utt
@@ -245,48 +288,63 @@ class VoiceFrontEnd:
         utt.while_speaking |= self.is_speaking()
         if is_speech:
             utt.t_last_speech, utt.pos_last_speech = frame.t, frame.pos
-        if utt.committed:
-            return
-        partial = await asr.accept(frame.pcm)
+        utt.partial = await asr.accept(frame.pcm)
         self.stats.recognized_frames += 1
-        if partial != utt.partial:
-            utt.partial, utt.partial_since = partial, frame.pos
-        self._maybe_commit(asr, utt, frame)
 
-    def _maybe_commit(self, asr: Recognizer, utt: _Utterance, frame: AudioFrame) -> None:
-        wait = self.asr_config.early_commit_ms / 1000
-        if wait <= 0 or self._segmenter.voiced_ms < self.vad_config.min_speech_ms:
+    async def _decide(
+        self, asr: Recognizer | StreamingRecognizer, utt: _Utterance, frame: AudioFrame, reason: EndReason
+    ) -> None:
+        """Grammar readings first: a command is emitted without waiting for the free
+        recognizer, whose text only chat needs (it is finished behind, in order)."""
+        early = reason is EndReason.COMMAND_SILENCE
+        if not isinstance(asr, Recognizer):
+            # A remote recognizer (Wyoming) gives one text, no readings: the typed-text rule.
+            hyp = await asr.finish()
+            decision = self.decider.from_text(hyp.text)
+            self._emit(utt, decision, hyp.grammar_text, hyp.free_text, frame, early, reason)
             return
-        phrases = self.stop_words if utt.while_speaking else self._phrases
-        command = command_in(utt.partial, phrases)
-        if command is None:
+        readings = await asr.finish_grammar()
+        decision = self.decider.decide(readings)
+        if decision.is_command:
+            free = asr.finish_free_later()
+            self._emit(utt, decision, readings[0].text if readings else None, None, frame, early, reason)
+            await free
             return
-        need_silence = self.asr_config.early_commit_silence_ms / 1000
-        silence = self._segmenter.trailing_silence_ms / 1000
-        stable = frame.pos - utt.partial_since
-        if stable + 1e-9 < wait or silence + 1e-9 < need_silence:
-            return
-        utt.committed = True
-        grammar_text = utt.partial if asr.partial_mode is AsrMode.GRAMMAR else None
-        hyp = Hypothesis(command, asr.partial_mode, grammar_text=grammar_text)
-        self._emit(utt, command, hyp, frame, early=True, end_reason="early_commit")
+        free_text = await asr.finish_free()
+        decision = self.decider.decide(readings, free_text)
+        self._emit(utt, decision, readings[0].text if readings else None, free_text, frame, early, reason)
 
     def _emit(
-        self, utt: _Utterance, text: str, hyp: Hypothesis, frame: AudioFrame, *, early: bool, end_reason: str
+        self,
+        utt: _Utterance,
+        decision: Decision,
+        grammar_text: str | None,
+        free_text: str | None,
+        frame: AudioFrame,
+        early: bool,
+        reason: EndReason,
     ) -> None:
         loop = asyncio.get_running_loop()
-        text = normalize_text(strip_unk(text))
+        text = normalize_text(strip_unk(decision.text))
+        intent: Intent | None = decision.intent
         barge_in = utt.while_speaking or self.is_speaking()
         if barge_in:
+            command = intent.command if intent is not None else None
             stop = next((w for w in self.stop_words if _contains_phrase(text, w)), None)
+            if command is not None and command.stop:
+                stop = text
             if stop is None:
                 self.stats.drop("while_speaking")
                 return
             text = stop
+            intent = self.matcher.match(stop)
+            if not intent.is_command:
+                intent = None
         if not text:
             self.stats.drop("empty")
             return
         self.stats.utterances += 1
+        mode = AsrMode.GRAMMAR if decision.is_command else AsrMode.FREE
         self._queue.put_nowait(
             Heard(
                 text=text,
@@ -294,16 +352,48 @@ class VoiceFrontEnd:
                 t_speech_end=utt.t_last_speech,
                 t_final=loop.time(),
                 early_commit=early,
-                mode=hyp.mode,
+                mode=mode,
                 pos_speech_start=utt.pos_start,
                 pos_speech_end=utt.pos_last_speech,
                 pos_final=frame.pos,
                 barge_in=barge_in,
-                grammar_text=hyp.grammar_text,
-                free_text=hyp.free_text,
-                end_reason=end_reason,
+                grammar_text=grammar_text,
+                free_text=free_text,
+                end_reason=reason.value,
+                intent=intent,
+                margin=decision.margin,
+                tolerance=decision.tolerance,
+                settings=self._settings,
             )
         )
+
+
+def _matcher(commands: Commands, language: str) -> IntentMatcher:
+    """The matcher the front end decides with: the recognizer's language's (one model
+    hears one language; the daemon's `MultilingualMatcher` has one per language). Plain
+    phrases (``babi listen --commands``) become the built-in command that has them, else
+    a command of their own that counts as moving the body (the stricter tolerance)."""
+    if isinstance(commands, IntentMatcher):
+        return commands
+    if isinstance(commands, MultilingualMatcher):
+        own = commands.matchers.get(language)
+        return own if own is not None else IntentMatcher(commands.commands, language=language)
+    if commands is None:
+        return IntentMatcher(DEFAULT_COMMANDS, language=language)
+    builtin = {normalize_text(p): c for c in DEFAULT_COMMANDS for p in c.phrases.get(language, ())}
+    phrases: dict[str, list[str]] = {}
+    kind: dict[str, Command | None] = {}
+    for phrase in filter(None, map(normalize_text, commands)):
+        known = builtin.get(phrase)
+        name = known.name if known else phrase
+        phrases.setdefault(name, []).append(phrase)
+        kind[name] = known
+    made = []
+    for name, items in phrases.items():
+        known = kind[name]
+        motion = known.motion if known else name
+        made.append(Command(name, {language: tuple(items)}, motion=motion, stop=bool(known and known.stop)))
+    return IntentMatcher(made, language=language)
 
 
 def _contains_phrase(text: str, phrase: str) -> bool:

@@ -22,11 +22,13 @@ from typing import Any
 from babi.config import VoiceConfig
 from babi.errors import BabiError
 from babi.events import CodeSent, EventBus, WakeWordDetected
+from babi.intents import IntentMatcher
+from babi.languages import MultilingualMatcher
 from babi.pipeline.intent import IntentStage
 from babi.pipeline.utterance import Utterance
 from babi.voice.capture import MicrophoneSource, WavFileSource
 from babi.voice.fallback import FallbackRecognizer, ServiceHealth, StreamingRecognizer
-from babi.voice.frontend import Heard, VoiceFrontEnd
+from babi.voice.frontend import Commands, Heard, VoiceFrontEnd
 from babi.voice.record import record_from
 from babi.voice.wake import WakeDetection, WakeGate, WakeTap, create_wake_detector
 
@@ -45,7 +47,7 @@ class Hearing:
         self._first_code: asyncio.Future[CodeSent] = loop.create_future()
         self._remove = bus.add_listener(self._on_code, CodeSent)
         try:
-            self.utterance: Utterance = intents.submit(heard.text, source="voice")
+            self.utterance: Utterance = intents.submit(heard.text, source="voice", intent=heard.intent)
         except BaseException:
             self._remove()
             raise
@@ -89,7 +91,7 @@ class VoiceInput:
         intents: IntentStage,
         bus: EventBus,
         *,
-        commands: list[str],
+        commands: Commands,
         is_speaking: Callable[[], bool],
         ears: Ears | None = None,
     ) -> None:
@@ -100,7 +102,7 @@ class VoiceInput:
         self.is_speaking = is_speaking
         self.heard = 0
         self.error: str | None = None
-        self.ears = ears or Ears(config, intents, bus, commands)
+        self.ears = ears or Ears(config, intents, bus, phrases_of(commands, config.asr.lang))
         self._logging: set[asyncio.Task[None]] = set()
 
     async def run(self) -> None:
@@ -198,7 +200,11 @@ class Ears:
         if text is None:
             log.debug("not woken: ignoring %r", heard.text)
             return None
-        return heard if text == heard.text else dataclasses.replace(heard, text=text)
+        if text == heard.text:
+            return heard
+        # The gate cut the wake word off: the front end's decision was on the whole
+        # utterance, so the intent stage decides on what is left.
+        return dataclasses.replace(heard, text=text, intent=None)
 
     def status(self) -> dict[str, object]:
         status: dict[str, object] = {"asr": self.health.status() if self.health else {"backend": "vosk"}}
@@ -238,10 +244,21 @@ class _Deaf:
         return AsrMode.FREE
 
 
+def phrases_of(commands: Commands, language: str) -> list[str]:
+    """The command phrases of `commands` in `language` (what a remote recognizer is given)."""
+    from babi.intents import command_phrases
+
+    if commands is None:
+        return list(command_phrases(None, language))
+    if isinstance(commands, IntentMatcher | MultilingualMatcher):
+        return list(command_phrases(commands.commands, language))
+    return [str(c) for c in commands]
+
+
 def front_end(
     source: Any,
     config: VoiceConfig,
-    commands: list[str],
+    commands: Commands,
     on_heard: Callable[[Heard], Any],
     is_speaking: Callable[[], bool],
     recognizer: Any = None,
@@ -257,6 +274,7 @@ def front_end(
         stop_words=config.stop_words,
         cleanup=config.cleanup,
         recognizer=recognizer,
+        decision=config.decision,
     )
 
 
@@ -266,7 +284,7 @@ async def listen_file(
     intents: IntentStage,
     bus: EventBus,
     *,
-    commands: list[str],
+    commands: Commands,
     realtime: bool,
     is_speaking: Callable[[], bool],
     ears: Ears | None = None,
@@ -274,7 +292,7 @@ async def listen_file(
     if not path.is_file():
         raise BabiError(f"no such WAV file on the daemon's host: {path}")
     hearings: list[Hearing] = []
-    ears = ears or Ears(config, intents, bus, commands)
+    ears = ears or Ears(config, intents, bus, phrases_of(commands, config.asr.lang))
 
     async def on_heard(heard: Heard) -> None:
         admitted = await ears.admit(heard)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Awaitable, Callable
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -26,6 +27,14 @@ class UtteranceRecord:
     """End of speech -> final text in wall time; None when the input was not paced."""
     end_reason: str
     barge_in: bool = False
+    intent: str | None = None
+    """``command`` or ``chat``, as the front end decided it."""
+    command: str | None = None
+    margin: float | None = None
+    """The command reading's score margin over the best other reading (docs/voice.md)."""
+    tolerance: float | None = None
+    settings: dict[str, Any] = field(default_factory=dict)
+    """The front end's effective settings: noise suppression, grammar size, tolerances."""
     extra: dict[str, Any] = field(default_factory=dict)
     """Fields other handlers add (intent, reply, first code, ...)."""
 
@@ -36,10 +45,11 @@ class UtteranceRecord:
         timing = f"final {self.final_after_ms:.0f} ms of audio after end of speech"
         if self.latency_ms is not None:
             timing = f"final {self.latency_ms:.0f} ms after end of speech"
-        how = "early commit" if self.early_commit else self.end_reason
+        how = "command end" if self.early_commit else self.end_reason
+        what = self.command if self.intent == "command" else self.intent
         extra = "".join(f"  {k}={v}" for k, v in self.extra.items())
         return (
-            f"[{self.speech_start_s:7.2f} - {self.speech_end_s:7.2f} s] {self.text!r}  "
+            f"[{self.speech_start_s:7.2f} - {self.speech_end_s:7.2f} s] {self.text!r} -> {what}  "
             f"({self.mode}, {how}, {timing}){extra}"
         )
 
@@ -58,4 +68,9 @@ def record_from(heard: Heard, *, paced: bool) -> UtteranceRecord:
         latency_ms=round(heard.latency * 1000, 1) if paced else None,
         end_reason=heard.end_reason,
         barge_in=heard.barge_in,
+        intent=heard.intent.kind if heard.intent else None,
+        command=heard.intent.command.name if heard.intent and heard.intent.command else None,
+        margin=None if heard.margin is None or not math.isfinite(heard.margin) else round(heard.margin, 3),
+        tolerance=heard.tolerance,
+        settings=dict(heard.settings),
     )

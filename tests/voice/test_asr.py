@@ -9,12 +9,14 @@ from pathlib import Path
 import pytest
 
 from babi.errors import ConfigError, ModelError
-from babi.intents import command_phrases
 from babi.voice.asr import AsrConfig, AsrMode, Recognizer, load_model
 
 from .support import clip, contains_command, needs_espeak, word_overlap
 
 pytestmark = needs_espeak
+
+PHRASES = ("open", "close", "come on", "dance", "sing", "stop")
+"""A fixed grammar: these tests are about the recognizer, not the command list."""
 
 
 async def recognize(rec: Recognizer, pcm: bytes, chunk: int = 960) -> tuple[list[str], str]:
@@ -27,7 +29,7 @@ async def recognize(rec: Recognizer, pcm: bytes, chunk: int = 960) -> tuple[list
 
 @pytest.mark.parametrize("voice, rate", [("en-us", 160), ("en-gb", 170), ("en+f3", 140)])
 async def test_grammar_mode_hears_each_command(model_path: Path, voice: str, rate: int) -> None:
-    async with Recognizer(AsrConfig(model_path=model_path, mode="grammar"), list(command_phrases())) as rec:
+    async with Recognizer(AsrConfig(model_path=model_path, mode="grammar"), list(PHRASES)) as rec:
         for command in ("open", "close", "come on", "sing"):
             _, text = await recognize(rec, clip(command, voice, rate).pcm)
             assert text == command, f"{voice}: {command!r} heard as {text!r}"
@@ -42,7 +44,7 @@ async def test_free_mode_gives_chat_text(model_path: Path) -> None:
 
 
 async def test_both_mode_keeps_chat_out_of_the_grammar(model_path: Path) -> None:
-    async with Recognizer(AsrConfig(model_path=model_path, mode="both"), list(command_phrases())) as rec:
+    async with Recognizer(AsrConfig(model_path=model_path, mode="both"), list(PHRASES)) as rec:
         _, text = await recognize(rec, clip("close").pcm)
         assert text == "close"
         await rec.accept(clip("can I chat with you", "en-gb", 170).pcm)
@@ -50,13 +52,11 @@ async def test_both_mode_keeps_chat_out_of_the_grammar(model_path: Path) -> None
         # The grammar alone forces chat onto commands; the free text wins.
         assert hyp.grammar_text is not None and "[unk]" in hyp.grammar_text
         assert hyp.mode is AsrMode.FREE and hyp.text == hyp.free_text
-        assert word_overlap("can I chat with you", hyp.text) >= 0.6 and not contains_command(
-            hyp.text, command_phrases()
-        )
+        assert word_overlap("can I chat with you", hyp.text) >= 0.6 and not contains_command(hyp.text, PHRASES)
 
 
 async def test_partials_stream_before_the_end(model_path: Path) -> None:
-    async with Recognizer(AsrConfig(model_path=model_path, mode="grammar"), list(command_phrases())) as rec:
+    async with Recognizer(AsrConfig(model_path=model_path, mode="grammar"), list(PHRASES)) as rec:
         c = clip("come on")
         partials, text = await recognize(rec, c.pcm)
         end_chunk = int(c.speech_end * 16000 * 2 / 960)
@@ -65,7 +65,7 @@ async def test_partials_stream_before_the_end(model_path: Path) -> None:
 
 
 async def test_reset_drops_the_utterance(model_path: Path) -> None:
-    async with Recognizer(AsrConfig(model_path=model_path, mode="both"), list(command_phrases())) as rec:
+    async with Recognizer(AsrConfig(model_path=model_path, mode="both"), list(PHRASES)) as rec:
         await rec.accept(clip("open").pcm)
         await rec.reset()
         _, text = await recognize(rec, clip("close").pcm)
@@ -82,7 +82,7 @@ async def test_vosk_runs_off_the_event_loop_thread(model_path: Path) -> None:
             ticks += 1
             await asyncio.sleep(0)
 
-    async with Recognizer(AsrConfig(model_path=model_path, mode="both"), list(command_phrases())) as rec:
+    async with Recognizer(AsrConfig(model_path=model_path, mode="both"), list(PHRASES)) as rec:
         assert rec._lead_executor is not None
         worker = await asyncio.get_running_loop().run_in_executor(rec._lead_executor, threading.get_ident)
         assert worker != loop_thread
@@ -109,10 +109,6 @@ def test_config_is_validated() -> None:
         AsrConfig(mode="chatty")  # type: ignore[arg-type]
     with pytest.raises(ConfigError, match="asr.sample_rate"):
         AsrConfig(sample_rate=8000)
-    with pytest.raises(ConfigError, match="asr.early_commit_ms"):
-        AsrConfig(early_commit_ms=-1)
-    with pytest.raises(ConfigError, match="asr.early_commit_silence_ms"):
-        AsrConfig(early_commit_silence_ms=-5)
     with pytest.raises(ConfigError, match="command phrase"):
         Recognizer(AsrConfig(mode="grammar"), [])
 
@@ -120,7 +116,7 @@ def test_config_is_validated() -> None:
 @pytest.mark.parametrize("mode", ["both", "grammar"])
 async def test_worn_recognizers_are_renewed_between_utterances_and_keep_working(model_path: Path, mode: str) -> None:
     config = AsrConfig(model_path=model_path, mode=mode, renew_after_s=1.0)
-    async with Recognizer(config, list(command_phrases())) as rec:
+    async with Recognizer(config, list(PHRASES)) as rec:
         texts = []
         for command in ("open", "close", "sing"):
             _, text = await recognize(rec, clip(command).pcm)  # each clip is over 1.5 s
@@ -136,7 +132,7 @@ async def test_worn_recognizers_are_renewed_between_utterances_and_keep_working(
 
 
 async def test_recognizers_are_kept_when_renewal_is_off(model_path: Path) -> None:
-    async with Recognizer(AsrConfig(model_path=model_path), list(command_phrases())) as rec:
+    async with Recognizer(AsrConfig(model_path=model_path), list(PHRASES)) as rec:
         for command in ("open", "close"):
             await recognize(rec, clip(command).pcm)
     assert rec.renewals == 0

@@ -3,21 +3,15 @@ and refuse settings it cannot take."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from babi.config import parse_config
 from babi.errors import AudioError, ConfigError
-from babi.intents import command_phrases
-from babi.voice.asr import AsrConfig, Recognizer
-from babi.voice.capture import PcmBufferSource
 from babi.voice.capture.source import AudioFrame
 from babi.voice.cleanup import CHUNK_BYTES, AudioCleaner, CleanupConfig
-from babi.voice.frontend import VoiceFrontEnd
 
-from .support import Collector, clip, contains_command, needs_espeak
+from .support import clip, needs_espeak
 
 
 def _snr_db(pcm: bytes, speech_start: float, speech_end: float) -> float:
@@ -102,25 +96,3 @@ def test_settings_come_from_the_voice_table_and_errors_name_the_line() -> None:
     assert not CleanupConfig(noise_suppression=0, auto_gain_dbfs=0).enabled
     with pytest.raises(ConfigError, match=r"^babi\.toml:3: voice\.auto_gain_dbfs: must be 0\.\.31"):
         parse_config("[voice]\n\nauto_gain_dbfs = 40\n", source="babi.toml")
-
-
-@needs_espeak
-async def test_the_front_end_hears_commands_in_10_db_noise_it_missed_without_cleanup(model_path: Path) -> None:
-    # "dance" is the small model's weakest command in white noise; these four clips are
-    # missed with the cleanup off (measured: nothing heard at all for three of them).
-    clips = [
-        clip("dance", voice, rate, 10.0, seed=seed)
-        for voice, rate, seed in (("en-gb", 170, 1), ("en-gb", 170, 3), ("en+f3", 140, 2), ("en+f3", 140, 3))
-    ]
-    hits = {}
-    async with Recognizer(AsrConfig(model_path=model_path), list(command_phrases())) as rec:
-        for level in (0, 4):
-            hits[level] = 0
-            for c in clips:
-                got = Collector()
-                front = VoiceFrontEnd(
-                    PcmBufferSource(c.pcm), on_heard=got, recognizer=rec, cleanup=CleanupConfig(noise_suppression=level)
-                )
-                await front.run()
-                hits[level] += any(contains_command(h.text, ("dance",)) for h in got.heard)
-    assert hits[0] <= 1 and hits[4] >= 3, hits

@@ -14,11 +14,11 @@ import pytest
 import soxr
 
 from babi.cli.listen import UtteranceRecord, listen, standalone_handler
+from babi.config import VoiceConfig
 from babi.intents import command_phrases
 from babi.voice.asr import AsrConfig
 from babi.voice.capture import PcmBufferSource
 from babi.voice.frontend import Heard
-from babi.voice.vad import VadConfig
 
 from .support import MODEL, clip, needs_espeak, needs_model
 
@@ -37,8 +37,8 @@ def babi(
 
 @pytest.fixture
 def speech_wav(tmp_path: Path) -> Path:
-    """ "open", a chat sentence and "sing", written as 44.1 kHz stereo to exercise conversion."""
-    pcm = clip("open").pcm + clip("are you happy", "en-gb", 170).pcm + clip("sing", "en+f3", 140).pcm
+    """ "open", a chat sentence and "close", written as 44.1 kHz stereo to exercise conversion."""
+    pcm = clip("open").pcm + clip("are you happy", "en-gb", 170).pcm + clip("close", "en+f3", 140).pcm
     x = np.frombuffer(pcm, "<i2").astype(np.float32) / 32768
     y = soxr.resample(x, 16000, 44100)
     stereo = (np.repeat(y[:, None], 2, axis=1) * 32767).astype("<i2")
@@ -56,9 +56,11 @@ def test_listen_file_prints_one_json_record_per_utterance(speech_wav: Path) -> N
     out = babi("listen", str(speech_wav), "--standalone", "--fast", "--json")
     assert out.returncode == 0, out.stderr.decode()
     records = [json.loads(line) for line in out.stdout.decode().splitlines()]
-    assert next(r["text"] for r in records) == "open" and records[-1]["text"] == "sing"
+    assert next(r["text"] for r in records) == "open" and records[-1]["text"] == "close"
     assert len(records) == 3 and records[1]["mode"] == "free"
     assert records[0]["early_commit"] and records[0]["latency_ms"] is None
+    assert records[0]["intent"] == "command" and records[0]["command"] == "open"
+    assert records[0]["settings"]["noise_suppression"] == 0 and records[0]["settings"]["grammar_sentences"] > 100
     assert 0 < records[0]["final_after_ms"] < 300
     assert set(records[0]) >= {"text", "mode", "early_commit", "speech_start_s", "speech_end_s", "final_after_ms"}
 
@@ -69,7 +71,7 @@ def test_listen_raw_pcm_on_stdin_at_8k() -> None:
     raw = (soxr.resample(x, 16000, 8000) * 32767).astype("<i2").tobytes()
     out = babi("listen", "-", "--rate", "8000", "--standalone", "--fast", stdin=raw)
     assert out.returncode == 0, out.stderr.decode()
-    assert "'close'" in out.stdout.decode() and "early commit" in out.stdout.decode()
+    assert "'close'" in out.stdout.decode() and "command end" in out.stdout.decode()
 
 
 def test_listen_errors_name_the_problem(tmp_path: Path) -> None:
@@ -118,11 +120,31 @@ async def test_the_handler_is_injectable() -> None:
     n = await listen(
         PcmBufferSource(clip("open").pcm + clip("are you happy").pcm),
         daemon_like,
-        vad=VadConfig(),
-        asr=AsrConfig(model_path=MODEL),
+        voice=VoiceConfig(asr=AsrConfig(model_path=MODEL)),
         commands=list(command_phrases()),
         out=out,
         as_json=True,
     )
     records = [json.loads(line) for line in out.getvalue().splitlines()]
     assert n == 2 and [r["extra"]["intent"] for r in records] == ["open", "chat"]
+
+
+@needs_model
+def test_standalone_builds_the_front_end_of_the_config_file(tmp_path: Path) -> None:
+    """`--standalone --config FILE`: the file's [voice] settings and its own commands."""
+    config = tmp_path / "babi.toml"
+    config.write_text(
+        "[voice]\nnoise_suppression = 2\n[voice.decision]\nsink_words = 500\n"
+        '[commands.wave]\nphrases = ["wave hello"]\nmotion = "nod"\n'
+    )
+    path = tmp_path / "wave.wav"
+    with wave.open(str(path), "wb") as w:
+        w.setnchannels(1)
+        w.setsampwidth(2)
+        w.setframerate(16000)
+        w.writeframes(clip("wave hello").pcm + clip("come on").pcm)
+    out = babi("listen", str(path), "--standalone", "--fast", "--json", "--config", str(config))
+    assert out.returncode == 0, out.stderr.decode()
+    records = [json.loads(line) for line in out.stdout.decode().splitlines()]
+    assert [(r["intent"], r["command"]) for r in records] == [("command", "wave"), ("command", "come_on")]
+    assert records[0]["settings"]["noise_suppression"] == 2 and records[0]["settings"]["sink_words"] == 500

@@ -9,7 +9,6 @@ import pytest
 
 from babi.config import Config, parse_config
 from babi.errors import ConfigError
-from babi.intents import command_phrases
 from babi.voice.asr import AsrConfig, AsrMode, Recognizer
 from babi.voice.capture import PcmBufferSource
 from babi.voice.cleanup import CleanupConfig
@@ -17,7 +16,7 @@ from babi.voice.frontend import Heard, VoiceFrontEnd
 from babi.voice.vad import VadConfig
 from tests.support.clips import silence
 
-from .support import Collector, clip, contains_command, needs_espeak, word_overlap
+from .support import Collector, clip, needs_espeak, word_overlap
 
 pytestmark = needs_espeak
 
@@ -30,7 +29,6 @@ async def hear(
     *,
     vad: VadConfig | None = None,
     mode: str = "both",
-    early_commit_ms: int = AsrConfig().early_commit_ms,
     command_end_silence_ms: int = AsrConfig().command_end_silence_ms,
     is_speaking=lambda: False,
     frame_ms: int = 30,
@@ -44,10 +42,8 @@ async def hear(
         AsrConfig(
             model_path=model_path,
             mode=mode,
-            early_commit_ms=early_commit_ms,
             command_end_silence_ms=command_end_silence_ms,
         ),
-        commands=command_phrases(),
         on_heard=got,
         is_speaking=is_speaking,
         recognizer=recognizer,
@@ -58,15 +54,19 @@ async def hear(
 
 
 async def test_commands_are_recognized_across_voices_and_noise(model_path: Path) -> None:
-    commands = ("open", "close", "come on", "dance", "sing")
+    commands = ("open", "close", "come on", "dance please", "sing a song")
     hits = dict.fromkeys(commands, 0)
     misses = []
-    async with Recognizer(AsrConfig(model_path=model_path), list(command_phrases())) as rec:
+    names = {"open": "open", "close": "close", "come on": "come_on", "dance please": "dance", "sing a song": "sing"}
+    probe = VoiceFrontEnd(PcmBufferSource(b""), on_heard=Collector())
+    async with Recognizer(AsrConfig(model_path=model_path), probe.grammar, alternatives=10) as rec:
         for seed, (snr_db, (voice, rate), command) in enumerate(
             (s, v, c) for s in (None, 20.0) for v in VOICES for c in commands
         ):
             heard, _ = await hear(clip(command, voice, rate, snr_db, seed=seed).pcm, model_path, recognizer=rec)
-            if any(contains_command(h.text, (command,)) for h in heard):
+            if any(
+                h.intent is not None and h.intent.is_command and h.intent.command.name == names[command] for h in heard
+            ):
                 hits[command] += 1
             else:
                 misses.append((voice, snr_db, command, [h.text for h in heard]))
@@ -90,7 +90,7 @@ async def test_chat_sentences_come_out_as_free_text(model_path: Path) -> None:
         assert h.mode is AsrMode.FREE and not h.early_commit
         overlaps.append(word_overlap(text, h.text))
         assert overlaps[-1] >= 0.4, h.text
-        assert not contains_command(h.text, command_phrases())
+        assert h.intent is not None and h.intent.kind == "chat"
     # Noise suppression (on by default) moves single sentences either way: en-gb "can I
     # chat with you" comes out as "much off with you", while the benchmark's 63 chat
     # sentences gain word overlap on average (docs/voice.md).
@@ -133,32 +133,26 @@ async def test_a_long_monologue_is_cut_at_the_maximum_length(model_path: Path) -
     assert word_overlap(text, " ".join(h.text for h in heard)) >= 0.5
 
 
-async def test_early_commit_fires_before_the_end_of_utterance_silence(model_path: Path) -> None:
+async def test_a_command_sentence_ends_after_the_command_silence(model_path: Path) -> None:
     vad = VadConfig(end_silence_ms=600)
-    for command, voice, rate in [("open", "en-us", 160), ("come on", "en+f3", 140), ("close", "en-gb", 170)]:
+    for command, name, voice, rate in [
+        ("open", "open", "en-us", 160),
+        ("come on", "come_on", "en+f3", 140),
+        ("close", "close", "en-gb", 170),
+        ("please open", "open", "en-us", 160),
+    ]:
         c = clip(command, voice, rate)
         heard, _ = await hear(c.pcm, model_path, vad=vad)
         assert [h.text for h in heard] == [command]
         h = heard[0]
-        assert h.early_commit and h.mode is AsrMode.GRAMMAR and h.end_reason == "early_commit"
+        assert h.early_commit and h.mode is AsrMode.GRAMMAR and h.end_reason == "command_silence"
+        assert h.intent is not None and h.intent.command is not None and h.intent.command.name == name
         after_speech = h.pos_final - c.speech_end
-        assert after_speech < 0.6 - 0.2, f"{command}: committed {after_speech * 1000:.0f} ms after speech"
-        # With early commit off, the same clip waits for the silence threshold.
-        late, _ = await hear(c.pcm, model_path, vad=vad, early_commit_ms=0, command_end_silence_ms=0)
+        assert 0 <= after_speech < 0.6 - 0.2, f"{command}: decided {after_speech * 1000:.0f} ms after speech"
+        # With the rule off, the same clip waits for the end-of-utterance silence.
+        late, _ = await hear(c.pcm, model_path, vad=vad, command_end_silence_ms=0)
         assert [x.early_commit for x in late] == [False]
         assert late[0].pos_final - late[0].pos_speech_end >= 0.6 - 1e-6
-
-
-async def test_a_command_among_unknown_words_ends_after_the_shorter_silence(model_path: Path) -> None:
-    # The grammar hears "please open" as "[unk] open": not an early commit, but a command
-    # is there, so the utterance ends after command_end_silence_ms, not end_silence_ms.
-    c = clip("please open")
-    heard, _ = await hear(c.pcm, model_path, command_end_silence_ms=200)
-    assert [(h.text, h.grammar_text, h.end_reason) for h in heard] == [("please open", "[unk] open", "command_silence")]
-    assert heard[0].pos_final - c.speech_end < 0.45
-    late, _ = await hear(c.pcm, model_path, command_end_silence_ms=0)
-    assert [(h.text, h.end_reason) for h in late] == [("please open", "silence")]
-    assert late[0].pos_final - late[0].pos_speech_end >= VadConfig().end_silence_ms / 1000 - 1e-6
 
 
 async def test_chat_does_not_end_early_on_the_shorter_silence(model_path: Path) -> None:
@@ -185,8 +179,8 @@ async def test_speaking_state_is_read_per_frame(model_path: Path) -> None:
         return speaking
 
     open_clip = clip("open")
-    heard, _ = await hear(open_clip.pcm + clip("sing").pcm, model_path, is_speaking=is_speaking)
-    assert [h.text for h in heard] == ["open", "sing"] and loop_frames > 0
+    heard, _ = await hear(open_clip.pcm + clip("close").pcm, model_path, is_speaking=is_speaking)
+    assert [h.text for h in heard] == ["open", "close"] and loop_frames > 0
 
 
 async def test_source_frames_of_another_size_are_recut(model_path: Path) -> None:

@@ -222,7 +222,7 @@ def test_microphone_through_a_virtual_alsa_capture_device(tmp_path: Path) -> Non
     home = tmp_path / "home"
     home.mkdir()
     raw = tmp_path / "in.raw"
-    speech = clip("open").pcm + clip("sing", voice="en-gb").pcm
+    speech = clip("open").pcm + clip("close", voice="en-gb").pcm
     raw.write_bytes(speech)
     (home / ".asoundrc").write_text(
         f'pcm.filemic {{\n type file\n slave.pcm "null"\n file "/dev/null"\n infile "{raw}"\n format "raw"\n}}\n'
@@ -236,4 +236,4 @@ def test_microphone_through_a_virtual_alsa_capture_device(tmp_path: Path) -> Non
     result = __import__("json").loads(out.stdout.strip().splitlines()[-1])
     # The plugin is not paced: it floods the queue with zeros after the file; what
     # overflows must be the newest audio, never the speech at the front.
-    assert result["heard"] == ["open", "sing"]
+    assert result["heard"] == ["open", "close"]

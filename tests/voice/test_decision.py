@@ -1,0 +1,89 @@
+"""Command or chat on the grammar recognizer's readings (no model needed)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from babi.config import DecisionConfig
+from babi.errors import ConfigError
+from babi.intents import DEFAULT_COMMANDS, Command, IntentMatcher
+from babi.voice.asr import Alternative
+from babi.voice.decision import CommandDecider
+from babi.voice.grammar import grammar_for, sink_words
+
+MATCHER = IntentMatcher(DEFAULT_COMMANDS)
+DECIDER = CommandDecider(MATCHER, DecisionConfig(tolerance_moving=0.0, tolerance_still=4.0))
+
+
+def readings(*pairs: tuple[str, float]) -> list[Alternative]:
+    return [Alternative(t, s) for t, s in pairs]
+
+
+def test_a_command_reading_ahead_of_every_other_reading_fires() -> None:
+    d = DECIDER.decide(readings(("babi dance please", 100.0), ("babi dance", 99.0), ("men please", 97.5)), "")
+    assert d.is_command and d.intent.command is not None and d.intent.command.name == "dance"
+    assert d.text == "babi dance please" and d.margin == pytest.approx(2.5)
+
+
+def test_a_moving_command_behind_a_chat_reading_is_chat() -> None:
+    d = DECIDER.decide(readings(("is the shop open today", 100.0), ("open", 99.0)), "is the shop open today")
+    assert not d.is_command and d.text == "is the shop open today"
+    assert d.margin == pytest.approx(-1.0) and d.reading == "open"
+
+
+def test_stop_gets_the_wider_tolerance() -> None:
+    d = DECIDER.decide(readings(("top", 100.0), ("stop", 97.0)), "top")
+    assert d.is_command and d.intent.command is not None and d.intent.command.stop
+    d = DECIDER.decide(readings(("top", 100.0), ("stop", 95.0)), "top")
+    assert not d.is_command
+
+
+def test_unknown_words_make_a_reading_chat() -> None:
+    d = DECIDER.decide(readings(("[unk] open", 100.0), ("open [unk]", 99.0)), "hope it opens")
+    assert not d.is_command and d.margin is None
+
+
+def test_a_commands_own_tolerance_wins() -> None:
+    wave = Command("wave", {"en": ("wave",)}, motion="wave", tolerance=3.0)
+    decider = CommandDecider(IntentMatcher([*DEFAULT_COMMANDS, wave]))
+    assert decider.decide(readings(("weigh", 100.0), ("wave", 98.0)), "weigh").is_command
+    assert not decider.decide(readings(("weigh", 100.0), ("dance", 98.0)), "weigh").is_command
+
+
+def test_chat_whose_free_text_looks_like_a_command_stays_chat() -> None:
+    d = DECIDER.decide(readings(("them", 100.0), ("dance", 96.0)), "dance")
+    assert not d.is_command and d.intent.kind == "chat" and d.text == "dance"
+
+
+def test_the_only_reading_has_an_infinite_margin() -> None:
+    d = DECIDER.decide(readings(("open up", 50.0)), "")
+    assert d.is_command and d.margin == math.inf
+
+
+def test_without_a_free_recognizer_chat_gets_the_best_reading() -> None:
+    d = DECIDER.decide(readings(("what time is it", 10.0)), None)
+    assert not d.is_command and d.text == "what time is it"
+
+
+def test_grammar_has_every_command_sentence_weighted_and_the_sink() -> None:
+    g = grammar_for(MATCHER, 100, weight=3)
+    assert g.count("babi dance") == 3 and g.count("dance please") == 3
+    assert sink_words("en")[:100] == tuple(g[-100:])
+    assert "the" in g and "don't" in sink_words("en")
+    assert sink_words("xx") == ()
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"alternatives": 0}, "voice.decision.alternatives"),
+        ({"tolerance_moving": math.nan}, "voice.decision.tolerance_moving"),
+        ({"sink_words": -1}, "voice.decision.sink_words"),
+        ({"command_weight": 0}, "voice.decision.command_weight"),
+    ],
+)
+def test_settings_are_checked(kwargs: dict[str, float], message: str) -> None:
+    with pytest.raises(ConfigError, match=message):
+        DecisionConfig(**kwargs)  # type: ignore[arg-type]
