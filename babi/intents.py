@@ -233,8 +233,9 @@ DEFAULT_FILLERS: dict[str, Fillers] = {
         after=("please", "for me", "now", "again", "babi", "bobby", "baby", "right now", "okay", "thanks", "thank you"),
     ),
     "zh": Fillers(
-        before=("波比", "请", "你", "给我", "我想看你", "我想听你", "快", "再"),
-        after=("吧", "一下", "呀", "啊", "好吗", "好不好", "吧波比", "波比"),
+        # The name in Latin letters too: "BaBi 打开" (thesis 6.2 writes the name in both).
+        before=("波比", "babi", "请", "你", "给我", "我想看你", "我想听你", "快", "再"),
+        after=("吧", "一下", "呀", "啊", "好吗", "好不好", "吧波比", "波比", "babi"),
     ),
 }
 
@@ -274,8 +275,17 @@ class IntentMatcher:
             return
         cjk = any(_is_cjk(p) for p in self._by_phrase)
         sep = r"\s*" if cjk else r"\s+"
-        before = f"(?:(?:{_alternation(self._before)}){sep})*" if self._before else ""
-        after = f"(?:{sep}(?:{_alternation(self._after)}))*" if self._after else ""
+        # Chinese fillers need no space on either side ("请open一下"), others do.
+        wide = [f for f in self._before if _is_cjk(f)]
+        narrow = [f for f in self._before if not _is_cjk(f)]
+        parts = [f"(?:{_alternation(narrow)}){sep}"] if narrow else []
+        parts += [f"(?:{_alternation(wide)})\\s*"] if wide else []
+        before = f"(?:{'|'.join(parts)})*" if parts else ""
+        wide = [f for f in self._after if _is_cjk(f)]
+        narrow = [f for f in self._after if not _is_cjk(f)]
+        parts = [f"{sep}(?:{_alternation(narrow)})"] if narrow else []
+        parts += [f"\\s*(?:{_alternation(wide)})"] if wide else []
+        after = f"(?:{'|'.join(parts)})*" if parts else ""
         self._whole = re.compile(f"^{before}(?P<phrase>{_alternation(self._by_phrase)}){after}$")
         stops = [p for p, c in self._by_phrase.items() if c.stop]
         if stops:
@@ -316,12 +326,16 @@ class IntentMatcher:
     def grammar_sentences(self) -> list[str]:
         """Sentences a closed-vocabulary recognizer can be built from: each phrase alone,
         after each `before` filler and before each `after` filler. A bigram model over them
-        (what vosk makes of a grammar) also allows chains of fillers."""
+        (what vosk makes of a grammar) also allows chains of fillers. Only fillers in the
+        language's own script: one recognizer hears one language."""
+        cjk = any(_is_cjk(p) for p in self._by_phrase)
+        before = [b for b in self._before if _is_cjk(b) == cjk]
+        after = [a for a in self._after if _is_cjk(a) == cjk]
         sentences: list[str] = []
         for phrase in self._by_phrase:
             sentences.append(phrase)
-            sentences += [f"{b} {phrase}" for b in self._before]
-            sentences += [f"{phrase} {a}" for a in self._after]
+            sentences += [f"{b} {phrase}" for b in before]
+            sentences += [f"{phrase} {a}" for a in after]
         return sentences
 
     @staticmethod

@@ -20,7 +20,7 @@ from __future__ import annotations
 import re
 from collections.abc import Iterable, Sequence
 
-from babi.intents import DEFAULT_COMMANDS, Command, Intent, IntentMatcher
+from babi.intents import DEFAULT_COMMANDS, DEFAULT_FILLERS, Command, Fillers, Intent, IntentMatcher
 
 __all__ = ["SCRIPT_OF", "MultilingualMatcher", "script_language"]
 
@@ -50,7 +50,13 @@ class MultilingualMatcher:
             raise ValueError("MultilingualMatcher needs at least one language")
         commands = list(commands)
         self.languages = tuple(languages)
-        self.matchers = {language: IntentMatcher(commands, language) for language in self.languages}
+        # Each language's phrases with every configured language's fillers: people mix
+        # them ("请 open 一下", "BaBi 打开").
+        fillers = Fillers(
+            tuple(f for lang in self.languages for f in DEFAULT_FILLERS.get(lang, Fillers()).before),
+            tuple(f for lang in self.languages for f in DEFAULT_FILLERS.get(lang, Fillers()).after),
+        )
+        self.matchers = {language: IntentMatcher(commands, language, fillers) for language in self.languages}
         self.commands = self.matchers[self.languages[0]].commands
 
     @property
