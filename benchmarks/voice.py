@@ -292,7 +292,6 @@ async def run_paced(
             from tqdm import tqdm
 
             bar = tqdm(total=len(items), desc="hearing (paced, through the daemon)", unit="clip", file=sys.stderr)
-        rss: list[float] = []
         cpu0, audio_s = time.process_time(), 0.0
         try:
             assert daemon.body is not None and await daemon.body.link.wait_connected(10)
@@ -310,7 +309,6 @@ async def run_paced(
                     is_speaking=lambda: False,
                 )
                 audio_s += item.duration
-                rss.append(rss_mb())
                 out = _outcome(item)
                 out.utterances = len(records)
                 out.heard = [r["text"] for r in records]
@@ -330,10 +328,6 @@ async def run_paced(
                 if bar is not None:
                     bar.update(1)
             figures["cpu_per_audio_s_speech"] = round((time.process_time() - cpu0) / max(audio_s, 1e-9), 4)
-            figures["rss_mb_while_recognizing"] = {
-                "p50": round(float(np.median(rss)), 1) if rss else None,
-                "max": round(max(rss), 1) if rss else None,
-            }
             figures["idle"] = await _idle(config, daemon, Path(tmp), args.idle_seconds)
         finally:
             if bar is not None:
@@ -373,33 +367,102 @@ async def _idle(config: Any, daemon: Any, tmp: Path, seconds: float) -> dict[str
     return out
 
 
+def daemon_rss(items: list[Item], args: argparse.Namespace) -> dict[str, Any]:
+    """RSS of a daemon process alone (not this one, which holds the whole corpus) while it
+    hears `items` one `babi listen --fast` at a time: its VmRSS before the model, with the
+    model loaded, after each clip."""
+    import subprocess
+
+    with tempfile.TemporaryDirectory() as tmp:
+        for i, item in enumerate(items):
+            _write_wav(Path(tmp) / f"{i:04d}.wav", item.pcm)
+        out = subprocess.run(
+            [sys.executable, __file__, "--rss-child", tmp], capture_output=True, text=True, timeout=3600, check=False
+        )
+    if out.returncode != 0:
+        return {"error": out.stderr[-500:]}
+    result: dict[str, Any] = json.loads(out.stdout.strip().splitlines()[-1])
+    return result
+
+
+async def _rss_child(directory: Path) -> dict[str, Any]:
+    from babi.config import parse_config
+    from babi.daemon import Daemon
+    from babi.voice.input import listen_file
+
+    before = rss_mb()
+    with tempfile.TemporaryDirectory() as tmp:
+        config = parse_config(
+            '[transport]\nkind = "emulator"\n[speech]\nengine = "null"\nrealtime = false\n[audio]\nplayer = "null"\n'
+            '[daemon]\nlog_level = "warning"\n[voice]\nhalf_duplex = false\n',
+            base_dir=Path(tmp),
+        )
+        daemon = Daemon(config, socket=Path(tmp) / "babi.sock")
+        await daemon.start()
+        samples: list[float] = []
+        loaded = None
+        try:
+            assert daemon.intents is not None
+            for wav in sorted(directory.glob("*.wav")):
+                await listen_file(
+                    wav,
+                    config.voice,
+                    daemon.intents,
+                    daemon.bus,
+                    commands=daemon.matcher,
+                    realtime=False,
+                    is_speaking=lambda: False,
+                )
+                if loaded is None:
+                    loaded = rss_mb()
+                samples.append(rss_mb())
+        finally:
+            await daemon.close()
+    return {
+        "before_model": round(before, 1),
+        "after_first_clip": round(loaded or 0.0, 1),
+        "while_recognizing_p50": round(float(np.median(samples)), 1),
+        "while_recognizing_max": round(max(samples), 1),
+        "clips": len(samples),
+    }
+
+
 def determinism(items: list[Item], args: argparse.Namespace, runs: int = 10) -> dict[str, Any]:
     """Each clip heard `runs` times in shuffled order, fast (grammar only and both
-    recognizers) and paced (both): how many clips gave one result every time."""
+    recognizers) and paced (both): how many clips gave one decision every time (command,
+    margin, how it ended), and, within each mode, one text. Grammar-only and both-mode
+    runs differ in chat's text by design (the free recognizer writes it), not in the
+    decision."""
     config_both = _voice_config(args, grammar_only=False)
     config_grammar = _voice_config(args, grammar_only=True)
     matcher = _matcher()
-    results: dict[str, set[tuple[Any, ...]]] = defaultdict(set)
+    decisions: dict[str, set[tuple[Any, ...]]] = defaultdict(set)
+    texts: dict[tuple[str, str], set[tuple[str, ...]]] = defaultdict(set)
 
     async def go() -> None:
         order = [it for it in items for _ in range(runs)]
         random.Random(1).shuffle(order)
-        for config in (config_grammar, config_both):
+        for mode, config in (("grammar", config_grammar), ("both", config_both)):
             for out in await _hear_fast(order, config, matcher):
-                results[out.key].add((out.got, tuple(out.heard), out.margin, out.end_reason))
+                decisions[out.key].add((out.got, out.margin, out.end_reason))
+                texts[(out.key, mode)].add(tuple(out.heard))
         paced = [it for it in items for _ in range(2)]
         random.Random(2).shuffle(paced)
         for out in await _hear_paced_standalone(paced, config_both, matcher):
-            results[out.key].add((out.got, tuple(out.heard), out.margin, out.end_reason))
+            decisions[out.key].add((out.got, out.margin, out.end_reason))
+            texts[(out.key, "both")].add(tuple(out.heard))
 
     asyncio.run(go())
-    same = sum(len(v) == 1 for v in results.values())
+    same = sum(len(v) == 1 for v in decisions.values())
+    same_text = sum(len(v) == 1 for v in texts.values())
     return {
-        "clips": len(results),
-        "runs_fast": 2 * runs,
+        "clips": len(decisions),
+        "runs_fast_per_mode": runs,
         "runs_paced": 2,
-        "identical": same,
-        "share": round(same / max(1, len(results)), 4),
+        "identical_decisions": same,
+        "identical_texts_per_mode": f"{same_text}/{len(texts)}",
+        "share": round(same / max(1, len(decisions)), 4),
+        "differing": {k: sorted(map(str, v)) for k, v in decisions.items() if len(v) > 1},
     }
 
 
@@ -553,7 +616,7 @@ def print_table(s: dict[str, Any]) -> None:
         )
     for key in ("audio_wait_commands", "decision_latency_commands", "first_code_latency_commands"):
         print(f"{key}: {s[key]}")
-    for key in ("paced", "determinism", "cpu_per_audio_s_speech", "rss_mb_while_recognizing", "idle"):
+    for key in ("paced", "determinism", "cpu_per_audio_s_speech", "daemon_rss_mb", "idle"):
         if key in s:
             print(f"{key}: {s[key]}")
 
@@ -572,6 +635,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--records", help="write per-clip outcomes (JSON lines) here")
     parser.add_argument("--png", help="write the accuracy and latency plot here")
     parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument(
+        "--rss-clips", type=int, default=60, help="clips a separate daemon process hears for RSS (0: skip)"
+    )
+    parser.add_argument("--rss-child", help=argparse.SUPPRESS)
     parser.add_argument("--tolerance-moving", type=float)
     parser.add_argument("--tolerance-still", type=float)
     parser.add_argument("--sink-words", type=int)
@@ -579,6 +646,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--noise-suppression", type=int)
     parser.add_argument("--command-end-silence-ms", type=int)
     args = parser.parse_args(argv)
+    if args.rss_child:
+        print(json.dumps(asyncio.run(_rss_child(Path(args.rss_child)))))
+        return 0
     progress = not args.no_progress
     voice_corpus.check_disjoint()
     voice_corpus.synthesize_split(args.split, progress=progress)
@@ -609,6 +679,8 @@ def main(argv: list[str] | None = None) -> int:
         for c, r in ps["by_condition"].items():
             summary["by_condition"][c]["first_code"] = r["first_code"]
         summary.update(figures)
+        if args.rss_clips:
+            summary["daemon_rss_mb"] = daemon_rss(random.Random(5).sample(items, min(args.rss_clips, len(items))), args)
         if args.determinism:
             det_items = [it for it in items if it.condition in ("clean", "babble 10 dB")]
             rng = random.Random(4)
