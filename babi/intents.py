@@ -177,7 +177,13 @@ DEFAULT_COMMANDS: list[Command] = [
         ["转圈", "转圈圈", "转个圈"],
         "rotation",
     ),
-    _cmd("stop", ["stop", "stop it", "stop that", "stop moving", "halt"], ["停", "停下"], None, stop=True),
+    _cmd(
+        "stop",
+        ["stop", "stop it", "stop that", "stop moving", "halt", "stop dancing", "stop singing", "stop the dance"],
+        ["停", "停下"],
+        None,
+        stop=True,
+    ),
 ]
 
 

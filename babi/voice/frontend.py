@@ -277,7 +277,7 @@ class VoiceFrontEnd:
             return False
         if self._segmenter.voiced_ms < self.vad_config.min_speech_ms:
             return False
-        intent = self.decider.command_in(utt.partial, whole=True)
+        intent = self.decider.command_in(utt.partial)
         if intent is None:
             return False
         return not utt.while_speaking or bool(intent.command and intent.command.stop)
