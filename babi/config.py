@@ -545,9 +545,8 @@ class CleanupConfig(Section):
 
     prefix: ClassVar[str] = "voice"
 
-    noise_suppression: Annotated[int, Field(ge=0, le=4)] = 0
-    """0 off, 1 (mild) .. 4 (strongest); off by default: on the tuning corpus level 4 helped
-    only in 10 dB babble and cost accuracy elsewhere (docs/voice.md, "Noise suppression")."""
+    noise_suppression: Annotated[int, Field(ge=0, le=4)] = 4
+    """0 off, 1 (mild) .. 4 (strongest): for the free recognizer's audio only (docs/voice.md)."""
     auto_gain_dbfs: Annotated[int, Field(ge=0, le=31)] = 0
     """0 off, else the level 1..31 dB below full scale the gain aims at."""
 
@@ -604,9 +603,10 @@ class VoiceConfig(Section):
     half_duplex: bool = True
     """While BaBi speaks, ignore what the microphone hears except the stop words."""
     stop_words: Annotated[Strings, Field(min_length=1)] = ("stop",)
-    noise_suppression: Annotated[int, Field(ge=0, le=4)] = 0
-    """WebRTC noise suppression before the VAD and the recognizer: 0 off, 1 (mild) .. 4
-    (off: measured no gain overall, docs/voice.md)."""
+    noise_suppression: Annotated[int, Field(ge=0, le=4)] = 4
+    """WebRTC noise suppression of what the free (chat) recognizer hears: 0 off, 1 (mild)
+    .. 4. The VAD and the command recognizer hear the audio as it came: suppression cost
+    them accuracy and latency on the tuning split (docs/voice.md, "Noise suppression")."""
     auto_gain_dbfs: Annotated[int, Field(ge=0, le=31)] = 0
     """WebRTC automatic gain towards this many dB below full scale: 0 off, 1 .. 31."""
     vad: VadConfig = VadConfig()

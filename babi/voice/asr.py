@@ -169,12 +169,17 @@ class Dither:
     def restart(self) -> None:
         self._rng = self._np.random.default_rng(self.seed)
 
-    def apply(self, pcm: bytes) -> bytes:
+    def noise(self, samples: int) -> Any:
+        return self._rng.standard_normal(samples, dtype=self._np.float32)
+
+    def add(self, pcm: bytes, noise: Any) -> bytes:
         np = self._np
-        x = np.frombuffer(pcm, dtype="<i2").astype(np.float32)
-        x += self._rng.standard_normal(len(x), dtype=np.float32)
+        x = np.frombuffer(pcm, dtype="<i2").astype(np.float32) + noise
         out: bytes = np.clip(np.rint(x), -32768, 32767).astype("<i2").tobytes()
         return out
+
+    def apply(self, pcm: bytes) -> bytes:
+        return self.add(pcm, self.noise(len(pcm) // 2))
 
 
 class _Stream:
@@ -351,14 +356,21 @@ class Recognizer:
             await self.reset()
         self._dither.restart()
 
-    async def accept(self, pcm: bytes) -> str:
-        """Feed audio of the current utterance; returns the lead recognizer's running text."""
+    async def accept(self, pcm: bytes, free_pcm: bytes | None = None) -> str:
+        """Feed audio of the current utterance; returns the lead recognizer's running text.
+        `free_pcm`: the same audio as the free recognizer should hear it (cleaned)."""
         self._dirty = True
         self._fed_s += len(pcm) / (2 * SAMPLE_RATE)
-        pcm = self._dither.apply(pcm)
+        noise = self._dither.noise(len(pcm) // 2)
+        pcm = self._dither.add(pcm, noise)
+        free_pcm = pcm if free_pcm is None else self._dither.add(free_pcm, noise)
         if self._side_executor is not None and self._free is not None:
             loop = asyncio.get_running_loop()
-            self._side_pending.append(loop.run_in_executor(self._side_executor, self._timed, self._free.accept, pcm))
+            self._side_pending.append(
+                loop.run_in_executor(self._side_executor, self._timed, self._free.accept, free_pcm)
+            )
+        elif self._grammar is None:
+            pcm = free_pcm
         partial: str = await self._call(self._accept_lead, pcm)
         self.stats.frames += 1
         self.stats.audio_s += len(pcm) / (2 * self.config.sample_rate)

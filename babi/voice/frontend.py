@@ -148,7 +148,7 @@ class VoiceFrontEnd:
         self._recognizer = recognizer
         self._owns_recognizer = recognizer is None
         self._detector = SpeechDetector(self.vad_config.aggressiveness, self.vad_config.frame_ms)
-        self._segmenter: Segmenter[tuple[AudioFrame, bool]] = Segmenter(self.vad_config)
+        self._segmenter: Segmenter[tuple[AudioFrame, bool, bytes | None]] = Segmenter(self.vad_config)
         self._utt: _Utterance | None = None
         self._queue: asyncio.Queue[Heard | None] = asyncio.Queue()
         self._settings: Mapping[str, object] = {}
@@ -210,13 +210,14 @@ class VoiceFrontEnd:
         cleaner = AudioCleaner(self.cleanup_config) if self.cleanup_config.enabled else None
         async with self.source:
             async for frame in self._vad_frames(self.source):
-                if cleaner is not None:
-                    frame = cleaner.frame(frame)
+                # Every frame through the cleaner (it keeps a noise estimate), but only the
+                # free recognizer hears the result: see docs/voice.md, "Noise suppression".
+                cleaned = cleaner.process(frame.pcm) if cleaner is not None else None
                 last = frame
                 self.stats.frames += 1
                 is_speech = self._detector.is_speech(frame.pcm)
                 self.stats.speech_frames += is_speech
-                for decision in self._segmenter.feed(self.vad_config.frame_ms, is_speech, (frame, is_speech)):
+                for decision in self._segmenter.feed(self.vad_config.frame_ms, is_speech, (frame, is_speech, cleaned)):
                     await self._on_decision(asr, decision, frame, frame_s)
             if last is not None:
                 for decision in self._segmenter.flush():
@@ -242,8 +243,8 @@ class VoiceFrontEnd:
 
     async def _on_decision(self, asr: Recognizer, decision: object, frame: AudioFrame, frame_s: float) -> None:
         if isinstance(decision, Start):
-            frames: tuple[tuple[AudioFrame, bool], ...] = decision.frames
-            onset = next(f for f, speech in frames if speech)
+            frames: tuple[tuple[AudioFrame, bool, bytes | None], ...] = decision.frames
+            onset = next(f for f, speech, _ in frames if speech)
             newest = frames[-1][0]
             self._utt = _Utterance(
                 t_start=onset.t - frame_s,
@@ -252,8 +253,8 @@ class VoiceFrontEnd:
                 pos_last_speech=newest.pos,
             )
             await asr.begin()
-            for f, speech in frames:
-                await self._feed(asr, f, speech)
+            for f, speech, cleaned in frames:
+                await self._feed(asr, f, speech, cleaned)
             return
         utt = self._utt
         if utt is None:
@@ -282,13 +283,13 @@ class VoiceFrontEnd:
             return False
         return not utt.while_speaking or bool(intent.command and intent.command.stop)
 
-    async def _feed(self, asr: Recognizer, frame: AudioFrame, is_speech: bool) -> None:
+    async def _feed(self, asr: Recognizer, frame: AudioFrame, is_speech: bool, cleaned: bytes | None = None) -> None:
         utt = self._utt
         assert utt is not None
         utt.while_speaking |= self.is_speaking()
         if is_speech:
             utt.t_last_speech, utt.pos_last_speech = frame.t, frame.pos
-        utt.partial = await asr.accept(frame.pcm)
+        utt.partial = await asr.accept(frame.pcm) if cleaned is None else await asr.accept(frame.pcm, cleaned)
         self.stats.recognized_frames += 1
 
     async def _decide(

@@ -60,7 +60,7 @@ def test_listen_file_prints_one_json_record_per_utterance(speech_wav: Path) -> N
     assert len(records) == 3 and records[1]["mode"] == "free"
     assert records[0]["early_commit"] and records[0]["latency_ms"] is None
     assert records[0]["intent"] == "command" and records[0]["command"] == "open"
-    assert records[0]["settings"]["noise_suppression"] == 0 and records[0]["settings"]["grammar_sentences"] > 100
+    assert records[0]["settings"]["noise_suppression"] == 4 and records[0]["settings"]["grammar_sentences"] > 100
     assert 0 < records[0]["final_after_ms"] < 300
     assert set(records[0]) >= {"text", "mode", "early_commit", "speech_start_s", "speech_end_s", "final_after_ms"}
 
