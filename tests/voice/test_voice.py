@@ -54,10 +54,10 @@ async def hear(
 
 
 async def test_commands_are_recognized_across_voices_and_noise(model_path: Path) -> None:
-    commands = ("open", "close", "come on", "dance please", "sing a song")
+    commands = ("open", "close", "come on", "do a dance", "sing a song")
     hits = dict.fromkeys(commands, 0)
     misses = []
-    names = {"open": "open", "close": "close", "come on": "come_on", "dance please": "dance", "sing a song": "sing"}
+    names = {"open": "open", "close": "close", "come on": "come_on", "do a dance": "dance", "sing a song": "sing"}
     probe = VoiceFrontEnd(PcmBufferSource(b""), on_heard=Collector())
     async with Recognizer(AsrConfig(model_path=model_path), probe.grammar, alternatives=10) as rec:
         for seed, (snr_db, (voice, rate), command) in enumerate(
