@@ -289,7 +289,10 @@ class VoiceFrontEnd:
         utt.while_speaking |= self.is_speaking()
         if is_speech:
             utt.t_last_speech, utt.pos_last_speech = frame.t, frame.pos
-        utt.partial = await asr.accept(frame.pcm) if cleaned is None else await asr.accept(frame.pcm, cleaned)
+        if cleaned is not None and isinstance(asr, Recognizer):
+            utt.partial = await asr.accept(frame.pcm, cleaned)
+        else:
+            utt.partial = await asr.accept(frame.pcm)
         self.stats.recognized_frames += 1
 
     async def _decide(
