@@ -58,6 +58,13 @@ def start_emulator(log: Path, *extra: str) -> EmulatorProcess:
     return EmulatorProcess(proc=proc, pty=first.removeprefix("pty: "), log=log)
 
 
+@pytest.fixture(autouse=True)
+def _private_design_store(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch) -> None:
+    """No test reads or writes the user's own design store (~/.local/share/babi/designs):
+    one test's saved design must not change what another, or the user, sees."""
+    monkeypatch.setenv("BABI_DESIGN_DIR", str(tmp_path_factory.mktemp("designs")))
+
+
 @pytest.fixture
 def emulator(tmp_path: Path) -> Iterator[EmulatorProcess]:
     emu = start_emulator(tmp_path / "frames.jsonl")
