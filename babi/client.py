@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from babi.errors import BabiError
+from babi.paths import check_socket_owner, check_socket_path
 
 MAX_REPLY = 1 << 20
 
@@ -28,24 +29,17 @@ class DaemonNotRunningError(BabiError):
 
 
 def request_sync(path: Path, payload: dict[str, Any], *, timeout: float = 30.0) -> dict[str, Any]:
-    """Send one request and return the reply object (``ok`` false replies are returned, not raised)."""
+    """Send one request and return the reply object (``ok`` false replies are returned, not raised).
+
+    Nothing is sent to a socket that another user may have put in place (`check_socket_owner`);
+    a daemon whose accept backlog is full is tried again until `timeout`."""
     if not timeout > 0:
         raise BabiError(f"the timeout must be a positive number of seconds, got {timeout!r}")
+    check_socket_path(path)
+    check_socket_owner(path)
     deadline = time.monotonic() + timeout
     with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as sock:
-        sock.settimeout(timeout)
-        try:
-            sock.connect(str(path))
-        except (FileNotFoundError, ConnectionRefusedError):
-            raise DaemonNotRunningError(path) from None
-        except PermissionError:
-            raise BabiError(
-                f"permission denied on {path}: the daemon's socket belongs to another user or group"
-            ) from None
-        except TimeoutError:
-            raise BabiError(f"the daemon at {path} did not accept the connection within {timeout:g} s") from None
-        except OSError as exc:
-            raise BabiError(f"cannot connect to {path}: {exc.strerror or exc}") from None
+        _connect(sock, path, deadline, timeout)
         try:
             sock.sendall(json.dumps(payload, ensure_ascii=False).encode() + b"\n")
             reply = bytearray()
@@ -71,6 +65,34 @@ def request_sync(path: Path, payload: dict[str, Any], *, timeout: float = 30.0) 
     if not isinstance(answer, dict):
         raise BabiError(f"the daemon sent something that is not a reply: {line[:200]!r}")
     return answer
+
+
+def _connect(sock: socket.socket, path: Path, deadline: float, timeout: float) -> None:
+    pause = 0.01
+    while True:
+        sock.settimeout(max(deadline - time.monotonic(), 1e-3))
+        try:
+            sock.connect(str(path))
+            return
+        except (FileNotFoundError, ConnectionRefusedError):
+            raise DaemonNotRunningError(path) from None
+        except PermissionError:
+            raise BabiError(
+                f"permission denied on {path}: the daemon's socket belongs to another user or group"
+            ) from None
+        except BlockingIOError:
+            # EAGAIN: the daemon's accept backlog is full (it is overloaded or stuck).
+            if time.monotonic() + pause >= deadline:
+                raise BabiError(
+                    f"the daemon at {path} is not accepting connections (its backlog stayed full for "
+                    f"{timeout:g} s: overloaded or stuck); try again, or restart it"
+                ) from None
+            time.sleep(pause)
+            pause = min(pause * 2, 0.2)
+        except TimeoutError:
+            raise BabiError(f"the daemon at {path} did not accept the connection within {timeout:g} s") from None
+        except OSError as exc:
+            raise BabiError(f"cannot connect to {path}: {exc.strerror or exc}") from None
 
 
 async def request(path: Path, payload: dict[str, Any], *, timeout: float = 30.0) -> dict[str, Any]:

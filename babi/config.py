@@ -35,7 +35,7 @@ from pydantic import (
 )
 
 from babi.errors import ConfigError
-from babi.paths import default_socket_path
+from babi.paths import default_socket_path, find_socket
 from babi.transport.ble.config import APPLE_UUID, CONFIG_SECTION, MAC_ADDRESS, MODULES, BleModule, normalize_uuid
 
 S = TypeVar("S", bound="Section")
@@ -102,8 +102,13 @@ class DaemonConfig(Section):
     max_pending: Annotated[int, Field(gt=0, le=10_000)] = 64
     """Utterances waiting to be handled; beyond this a request is refused as busy."""
     request_timeout_s: Annotated[float, Field(gt=0, le=3600, allow_inf_nan=False)] = 30.0
-    plugin_dirs: Strings = ("plugins",)
-    """Directories of plugin modules (relative to the config file's directory)."""
+    max_connections: Annotated[int, Field(gt=0, le=1024)] = 32
+    """Control-socket connections served at once; more are answered busy and closed."""
+    idle_timeout_s: Annotated[float, Field(gt=0, le=3600, allow_inf_nan=False)] = 30.0
+    """A connection that sends no complete request for this long is closed."""
+    plugin_dirs: Strings = ()
+    """Directories of plugin modules, relative to the config file's directory; only these
+    (and entry points) are imported, never a plugins/ directory of the current directory."""
     disabled_plugins: Strings = ()
     log_level: Literal["debug", "info", "warning", "error"] = "info"
 
@@ -1047,12 +1052,13 @@ def state_dir(config: Config, env: Mapping[str, str] | None = None) -> Path:
     return resolve_state_dir(config.daemon.state_dir, config.base_dir, env)
 
 
-def socket_path(config: Config | None, override: str | None = None) -> Path:
-    """--socket beats $BABI_SOCKET beats daemon.socket beats the runtime-dir default."""
+def socket_path(config: Config | None, override: str | None = None, *, client: bool = False) -> Path:
+    """--socket beats $BABI_SOCKET beats daemon.socket beats the runtime-dir default; a
+    `client` also finds the system service's socket (`babi.paths.find_socket`)."""
     if override:
         return Path(override)
     if os.environ.get("BABI_SOCKET"):
         return Path(os.environ["BABI_SOCKET"])
     if config is not None and config.daemon.socket:
         return config.resolve(config.daemon.socket)
-    return default_socket_path()
+    return find_socket() if client else default_socket_path()

@@ -9,11 +9,13 @@ fatal error - the motors are stopped, speech is cut and the socket file is remov
 from __future__ import annotations
 
 import asyncio
+import contextlib
+import grp
 import logging
 import os
 import signal
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -48,6 +50,28 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
+TERMINATING_SIGNALS: tuple[signal.Signals, ...] = tuple(
+    getattr(signal, name)
+    for name in (
+        "SIGTERM",
+        "SIGINT",
+        "SIGHUP",
+        "SIGQUIT",
+        "SIGUSR1",
+        "SIGUSR2",
+        "SIGALRM",
+        "SIGVTALRM",
+        "SIGPROF",
+        "SIGXCPU",
+        "SIGXFSZ",
+        "SIGIO",
+        "SIGPWR",
+        "SIGSTKFLT",
+    )
+    if hasattr(signal, name)
+)
+"""Signals whose default action ends the process and that a process can catch."""
+
 
 class Daemon:
     def __init__(
@@ -74,7 +98,8 @@ class Daemon:
         self.skill_tasks = TaskSupervisor()
         """Tasks skills spawn (`SkillHost.spawn`): logged when they fail, never fatal."""
         self.exit_code = 0
-        """Non-zero when a long-lived task died: `babi run` exits with it."""
+        """What `babi run` exits with: 1 when a long-lived task died, 128 + N after signal N."""
+        self.signal: signal.Signals | None = None
         self._closers: list[Callable[[], Any]] = []
         self.started_at = time.time()
         self.body: Body | None = None
@@ -103,19 +128,29 @@ class Daemon:
 
     async def _start(self) -> None:
         config = self.config
-        self.plugins.load_all(
-            [config.resolve(d) for d in config.daemon.plugin_dirs],
-            settings=config.plugins,
-            disabled=config.daemon.disabled_plugins,
+        # The socket first: a second daemon must stop here, before it opens the body.
+        self.control = ControlServer(
+            self.socket_path,
+            self.handlers(),
+            group=self._socket_group(),
+            max_connections=config.daemon.max_connections,
+            idle_timeout_s=config.daemon.idle_timeout_s,
+            spawn=self.tasks.spawn_owned,
         )
+        await self.control.claim()
+        self.plugins.load_all(self._plugin_dirs(), settings=config.plugins, disabled=config.daemon.disabled_plugins)
         motions = self._motions()
         if config.face.enabled:
             self.face = FaceStage(config.face, self.bus)
-            self.face.load(motions)
+            with self._blame("face.neutral"):
+                self.face.load(motions)
         self.matcher = matcher = self._matcher(motions)
+        with self._blame("chat.backend"):
+            chat_backend = self._chat_backend()
         speaker = self._speaker_override or await start_speaker(create_speaker(config.speech))
         self._closers.append(speaker.stop)
-        transport = self._transport_override or self._make_transport()
+        with self._blame("emulator.log" if config.transport.kind == "emulator" else "transport.kind"):
+            transport = self._transport_override or self._make_transport()
         self.body = Body(
             transport,
             motions,
@@ -131,7 +166,7 @@ class Daemon:
         self._closers.append(self.speech.interrupt)
         replier = Replier(self.speech, self.bus)
         chat = ChatStage(
-            self._chat_backend(),
+            chat_backend,
             replier,
             self.body,
             skills=self.plugins.registry.skills,
@@ -177,7 +212,6 @@ class Daemon:
             )
             self.tasks.spawn(self.voice.run(), "voice")
 
-        self.control = ControlServer(self.socket_path, self.handlers(), group=config.daemon.socket_group)
         await self.control.start()
         if config.mqtt.enabled:
             self._start_mqtt(matcher)
@@ -261,13 +295,40 @@ class Daemon:
         self._closers.append(self.mqtt.stop)
         self.tasks.spawn(self.mqtt.run(), "mqtt")
 
+    def _plugin_dirs(self) -> list[Path]:
+        """The config's plugin directories (relative to the config file); each must exist."""
+        dirs = []
+        for name in self.config.daemon.plugin_dirs:
+            path = self.config.resolve(name)
+            if not path.is_dir():
+                raise self.config.error("daemon.plugin_dirs", f"{name!r} is not a directory ({path})")
+            dirs.append(path)
+        return dirs
+
     def _motions(self) -> MotionLibrary:
         """Built-in motions < plugins' < config's files (< designed emotions, added by the face)."""
         motions = MotionLibrary.builtin()
         self.plugins.add_motions_to(motions)
-        for path in self.config.motion.files:
-            motions.load_file(self.config.resolve(path))
+        for name in self.config.motion.files:
+            path = self.config.resolve(name)
+            if not path.is_file():
+                raise self.config.error("motion.files", f"{name!r} is not a file ({path})")
+            with self._blame("motion.files"):
+                motions.load_file(path)
         return motions
+
+    @contextlib.contextmanager
+    def _blame(self, key: str) -> Iterator[None]:
+        """An error building a part from config, as a `ConfigError` that names `key` with file
+        and line (unless it names a key already)."""
+        try:
+            yield
+        except ConfigError as exc:
+            if exc.key is not None:
+                raise
+            raise self.config.error(key, str(exc)) from None
+        except BabiError as exc:
+            raise self.config.error(key, str(exc)) from None
 
     def _matcher(self, motions: MotionLibrary) -> MultilingualMatcher:
         """Built-in < plugins' < config's commands, each checked to play a motion that exists
@@ -314,25 +375,56 @@ class Daemon:
         self._closers.clear()
 
     async def run(self) -> None:
-        """Start, serve until SIGTERM/SIGINT (or `request_shutdown`), then close."""
+        """Start, serve until a terminating signal (or `request_shutdown`), then close.
+
+        Every signal that would end the process and can be caught (`TERMINATING_SIGNALS`:
+        closing the terminal sends SIGHUP, Ctrl-\\ SIGQUIT) ends it the same way, with the
+        motors stopped, speech cut and the socket removed; the handlers stay in place until
+        the close is done, so a second signal cannot cut it short. The exit code is then
+        128 + the signal's number, as a shell reports a process that a signal ended."""
         loop = asyncio.get_running_loop()
         shutdown = asyncio.Event()
         self._shutdown = shutdown
-        for sig in (signal.SIGTERM, signal.SIGINT):
-            loop.add_signal_handler(sig, shutdown.set)
+        for sig in TERMINATING_SIGNALS:
+            loop.add_signal_handler(sig, self._on_signal, sig)
         try:
             await self.start()
             await shutdown.wait()
-            log.info("shutting down")
+            if self.signal is None:
+                log.info("shutting down")
         finally:
-            for sig in (signal.SIGTERM, signal.SIGINT):
-                loop.remove_signal_handler(sig)
-            await self.close()
+            try:
+                await self.close()
+            finally:
+                for sig in TERMINATING_SIGNALS:
+                    loop.remove_signal_handler(sig)
 
     def request_shutdown(self) -> None:
         shutdown = getattr(self, "_shutdown", None)
         if shutdown is not None:
             shutdown.set()
+
+    def _on_signal(self, sig: signal.Signals) -> None:
+        name = signal.Signals(sig).name
+        if self.signal is not None:
+            log.warning("%s: already shutting down (after %s)", name, signal.Signals(self.signal).name)
+            return
+        self.signal = sig
+        log.info("%s: shutting down", name)
+        if self.exit_code == 0:
+            self.exit_code = 128 + int(sig)
+        self.request_shutdown()
+
+    def _socket_group(self) -> str:
+        group = self.config.daemon.socket_group
+        if group:
+            try:
+                grp.getgrnam(group)
+            except KeyError:
+                raise self.config.error(
+                    "daemon.socket_group", f"there is no group {group!r} on this host (see /etc/group)"
+                ) from None
+        return group
 
     def _task_failed(self, name: str, exc: BaseException) -> None:
         log.critical("shutting down after %s died, so that systemd can restart babi", name)

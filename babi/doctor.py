@@ -234,7 +234,7 @@ async def check_chat(config: Config) -> Finding:
 async def check_daemon(config: Config, socket: str | None = None) -> Finding:
     from babi.client import DaemonNotRunningError, request
 
-    path = socket_path(config, socket)
+    path = socket_path(config, socket, client=True)
     try:
         reply = await request(path, {"type": "status"}, timeout=3)
     except DaemonNotRunningError:

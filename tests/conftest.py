@@ -8,7 +8,7 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -122,7 +122,9 @@ def start_daemon(
     env: dict[str, str] | None = None,
     wait: float = 30,
     wait_connected: bool = True,
+    preexec_fn: Callable[[], None] | None = None,
 ) -> DaemonProcess:
+    """`babi run` with `config` as its config file; speech and audio are silenced unless it sets them."""
     socket = tmp_path / "babi.sock"
     config_path = tmp_path / "config.toml"
     header = ("" if "[speech]" in config else '[speech]\nengine = "null"\n') + (
@@ -138,6 +140,7 @@ def start_daemon(
         text=True,
         cwd=REPO,
         env=env,
+        preexec_fn=preexec_fn,
     )
     deadline = time.monotonic() + wait
     while time.monotonic() < deadline:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import signal
 import socket as socketlib
 import stat
 import time
@@ -70,7 +71,7 @@ def test_socket_is_private_and_removed_on_sigterm(daemon_factory) -> None:
     mode = stat.S_IMODE(daemon.socket.stat().st_mode)
     assert mode == 0o600
     log = daemon.stop()
-    assert daemon.proc.returncode == 0, log
+    assert daemon.proc.returncode == 128 + signal.SIGTERM, log
     assert not daemon.socket.exists()
 
 
@@ -158,7 +159,7 @@ def test_sigterm_mid_dance_stops_the_motors(emulator, daemon_factory) -> None:
     assert daemon.say("dance").returncode == 0
     time.sleep(0.8)
     daemon.stop()
-    assert daemon.proc.returncode == 0
+    assert daemon.proc.returncode == 128 + signal.SIGTERM
     time.sleep(0.2)
     assert emulator.frames()[-1]["code"] == "00000+"
 

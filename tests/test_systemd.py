@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 import socket
 import time
 from pathlib import Path
@@ -33,7 +34,7 @@ def test_ready_watchdog_and_stopping(tmp_path: Path) -> None:
             if tail[-1] == "STOPPING=1":
                 break
         assert tail[-1] == "STOPPING=1"
-        assert daemon.proc.returncode == 0
+        assert daemon.proc.returncode == 128 + signal.SIGTERM
     finally:
         server.close()
 

@@ -64,8 +64,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if command not in CLIENTS or args.verbose:
         import logging
 
-        level = logging.WARNING - 10 * args.verbose
-        logging.basicConfig(level=max(level, logging.DEBUG), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+        from babi.logs import setup_logging
+
+        setup_logging(max(logging.WARNING - 10 * args.verbose, logging.DEBUG))
     func = getattr(args, "func", None)
     if func is None:
         parser.print_help()

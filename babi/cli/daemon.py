@@ -60,12 +60,12 @@ def _seconds(text: str) -> float:
 def _socket(args: argparse.Namespace) -> Path:
     """The socket to talk to; the config file is read only when one is given (it is slow to load)."""
     if args.socket or not args.config:
-        from babi.paths import default_socket_path
+        from babi.paths import find_socket
 
-        return Path(args.socket) if args.socket else default_socket_path()
+        return Path(args.socket) if args.socket else find_socket()
     from babi.config import load_config, socket_path
 
-    return socket_path(load_config(args.config), args.socket)
+    return socket_path(load_config(args.config), args.socket, client=True)
 
 
 def _run(args: argparse.Namespace) -> int:

@@ -183,7 +183,7 @@ def _through_daemon(args: argparse.Namespace) -> int:
         raise BabiError(f"{path} is not a WAV file: {exc}") from None
     reply = asyncio.run(
         request(
-            socket_path(load_config(None), args.socket),
+            socket_path(load_config(None), args.socket, client=True),
             {"type": "listen", "path": str(path), "realtime": not args.fast},
             timeout=seconds * 1.5 + 30,
         )
