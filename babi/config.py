@@ -303,6 +303,8 @@ class ChatConfig(Section):
     max_tokens: Annotated[int, Field(gt=0, le=100_000)] = 120
     """Answer length cap sent to the server."""
     temperature: Annotated[float, Field(ge=0, le=2, allow_inf_nan=False)] = 0.7
+    max_reply_kb: Annotated[int, Field(gt=0, le=16_384)] = 256
+    """A server's answer longer than this is not read further (and the built-in answers)."""
     retry_s: Annotated[float, Field(ge=0, le=86_400, allow_inf_nan=False)] = 15.0
     """After a failure, the built-in answers at once for this long before the backend is
     tried again (so a dead or slow server does not make every answer slow)."""

@@ -26,7 +26,7 @@ from babi.body import Body, backoff, scheduler_config
 from babi.chat.backend import ChatBackend
 from babi.chat.registry import create_backend
 from babi.config import Config, socket_path, state_dir
-from babi.control import ControlServer, Handler, require_str
+from babi.control import ControlError, ControlServer, Handler, optional_bool, optional_str, require_str
 from babi.errors import BabiError, ConfigError
 from babi.events import EventBus
 from babi.intents import DEFAULT_COMMANDS, command_phrases, commands_from_config, merge_commands
@@ -498,21 +498,28 @@ class Daemon:
         return self.speech is not None and self.speech.speaking is not None
 
     async def _on_listen(self, request: dict[str, Any]) -> dict[str, Any]:
+        """Hear a WAV file on the daemon's host. The path is checked first, on a thread: a bad
+        one neither loads the speech model nor stalls the loop."""
+        from babi.voice.capture.wav import probe_wav
         from babi.voice.input import listen_file
 
         assert self.intents is not None
         path = Path(require_str(request, "path", max_len=4096))
-        records = await listen_file(
+        if not path.is_absolute():
+            raise ControlError(f"'path' must be absolute (the daemon's working directory is not yours): {path}")
+        realtime = optional_bool(request, "realtime", True)
+        await asyncio.to_thread(probe_wav, path)
+        records, dropped = await listen_file(
             path,
             self.config.voice,
             self.intents,
             self.bus,
             commands=self.matcher,
-            realtime=bool(request.get("realtime", True)),
+            realtime=realtime,
             is_speaking=self._is_speaking,
             ears=self.ears,
         )
-        return {"utterances": records}
+        return {"utterances": records, "dropped": dropped}
 
     def _skill_status(self) -> dict[str, Any]:
         found = {}
@@ -527,7 +534,7 @@ class Daemon:
     async def _on_say(self, request: dict[str, Any]) -> dict[str, Any]:
         assert self.intents is not None
         text = require_str(request, "text")
-        utterance = self.intents.submit(text, source=str(request.get("source", "socket")))
+        utterance = self.intents.submit(text, source=optional_str(request, "source", "socket", max_len=64))
         try:
             async with asyncio.timeout(self.config.daemon.request_timeout_s):
                 reply = await asyncio.shield(utterance.reply)

@@ -27,6 +27,7 @@ def _http_kwargs(config: ChatConfig, client: httpx.AsyncClient | None) -> dict[s
         "history_turns": config.history_turns,
         "max_tokens": config.max_tokens,
         "temperature": config.temperature,
+        "max_reply_bytes": config.max_reply_kb * 1024,
     }
 
 

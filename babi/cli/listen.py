@@ -190,6 +190,13 @@ def _through_daemon(args: argparse.Namespace) -> int:
     )
     if not reply.get("ok"):
         raise BabiError(str(reply.get("error")))
+    dropped = reply.get("dropped") or {}
+    if dropped:
+        print(f"babi: dropped {_dropped(dropped)}", file=sys.stderr)
+    if not reply["utterances"]:
+        raise BabiError(
+            f"nothing was heard in {path}" + (f": {_dropped(dropped)}" if dropped else " (no speech found)")
+        )
     for item in reply["utterances"]:
         if args.json:
             print(json.dumps(item, ensure_ascii=False), flush=True)
@@ -203,3 +210,12 @@ def _through_daemon(args: argparse.Namespace) -> int:
                 f"{'  motion ' + extra['motion'] if extra.get('motion') else ''}{'  ' + when if when else ''}"
             )
     return 0
+
+
+DROP_REASONS = {"while_speaking": "heard while BaBi was speaking (voice.half_duplex lets only stop words through then)"}
+
+
+def _dropped(dropped: dict[str, int]) -> str:
+    return "; ".join(
+        f"{count} utterance{'s' if count != 1 else ''} {DROP_REASONS.get(why, why)}" for why, count in dropped.items()
+    )

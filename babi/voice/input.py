@@ -288,9 +288,9 @@ async def listen_file(
     realtime: bool,
     is_speaking: Callable[[], bool],
     ears: Ears | None = None,
-) -> list[dict[str, Any]]:
-    if not path.is_file():
-        raise BabiError(f"no such WAV file on the daemon's host: {path}")
+) -> tuple[list[dict[str, Any]], dict[str, int]]:
+    """The records of what was heard in the WAV file at `path` (checked by `probe_wav`
+    first), and how many utterances were dropped, by reason (half duplex: "while_speaking")."""
     hearings: list[Hearing] = []
     ears = ears or Ears(config, intents, bus, phrases_of(commands, config.asr.lang))
 
@@ -314,4 +314,4 @@ async def listen_file(
             log.warning("no answer to %r: %s", hearing.heard.text, result)
         else:
             records.append(result)
-    return records
+    return records, dict(front.stats.dropped)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import stat
 import wave
 from collections.abc import AsyncIterator
 from pathlib import Path
@@ -36,6 +38,37 @@ def _decode(raw: bytes, width: int) -> np.ndarray:
         raise AudioError(f"unsupported WAV sample width {width * 8} bits")
     samples: np.ndarray = np.frombuffer(raw[: len(raw) - len(raw) % width], dtype=dtype)
     return samples
+
+
+MAX_PROBE_S = 3600.0
+
+
+def probe_wav(path: Path, *, max_s: float = MAX_PROBE_S) -> float:
+    """The length in seconds of the WAV file at `path`, read as a request from another user
+    would be served: blocking (run it on a thread), one answer for "missing" and "not
+    readable" alike (so a request cannot map which files exist), never hanging on a FIFO."""
+    unreadable = AudioError(f"cannot read {path} on the daemon's host: it does not exist or the daemon may not read it")
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+    except OSError:
+        raise unreadable from None
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise unreadable
+    with os.fdopen(fd, "rb") as file:
+        try:
+            with wave.open(file, "rb") as w:
+                rate, frames, channels = w.getframerate(), w.getnframes(), w.getnchannels()
+        except (wave.Error, EOFError) as exc:
+            raise AudioError(f"{path} is not a PCM WAV file babi can read: {exc}") from None
+        except OSError:
+            raise unreadable from None
+    if rate <= 0 or channels <= 0:
+        raise AudioError(f"{path}: bad WAV header (rate {rate}, channels {channels})")
+    seconds = frames / rate
+    if seconds > max_s:
+        raise AudioError(f"{path} holds {seconds:.0f} s of audio; at most {max_s:.0f} s are listened to")
+    return seconds
 
 
 def read_wav_16k(path: str | Path) -> bytes:
