@@ -52,25 +52,12 @@ log = logging.getLogger(__name__)
 
 TERMINATING_SIGNALS: tuple[signal.Signals, ...] = tuple(
     getattr(signal, name)
-    for name in (
-        "SIGTERM",
-        "SIGINT",
-        "SIGHUP",
-        "SIGQUIT",
-        "SIGUSR1",
-        "SIGUSR2",
-        "SIGALRM",
-        "SIGVTALRM",
-        "SIGPROF",
-        "SIGXCPU",
-        "SIGXFSZ",
-        "SIGIO",
-        "SIGPWR",
-        "SIGSTKFLT",
-    )
+    for name in ("SIGTERM", "SIGINT", "SIGHUP", "SIGQUIT", "SIGUSR1", "SIGUSR2", "SIGXCPU", "SIGXFSZ", "SIGPWR")
     if hasattr(signal, name)
 )
-"""Signals whose default action ends the process and that a process can catch."""
+"""Signals sent to end a process (by a user, a terminal, systemd, a resource limit) that it
+can catch. Timer and I/O signals (SIGALRM, SIGVTALRM, SIGPROF, SIGIO) are left to whatever
+runtime uses them: the GHC runtime of a date-parsing plugin ticks with SIGVTALRM."""
 
 
 class Daemon:
@@ -389,6 +376,10 @@ class Daemon:
             loop.add_signal_handler(sig, self._on_signal, sig)
         try:
             await self.start()
+            # Again: a runtime that a plugin started may have taken them over (the GHC runtime
+            # behind Duckling installs its own SIGINT and SIGQUIT handlers when it starts).
+            for sig in TERMINATING_SIGNALS:
+                loop.add_signal_handler(sig, self._on_signal, sig)
             await shutdown.wait()
             if self.signal is None:
                 log.info("shutting down")

@@ -66,39 +66,55 @@ class _Window:
 
 
 class RepeatFilter(logging.Filter):
-    """Lets `burst` records with the same logger, level and message template through per
-    `window_s`; the rest are counted, and the count is added to the first one let through
-    after the window."""
+    """Lets `burst` records with the same text (`template_burst` with the same logger, level
+    and message template, whatever the arguments) through per `window_s`; the rest are
+    counted, and the count is added to the first one let through after the window."""
 
-    def __init__(self, *, burst: int = 5, window_s: float = 60.0, clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(
+        self,
+        *,
+        burst: int = 5,
+        template_burst: int = 50,
+        window_s: float = 60.0,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
         super().__init__()
-        self.burst = burst
+        self.limits = (burst, template_burst)
         self.window_s = window_s
         self.clock = clock
         self.muted_total = 0
-        self._windows: dict[tuple[str, int, str], _Window] = {}
+        self._windows: dict[tuple[str, int, str, bool], _Window] = {}
 
     def filter(self, record: logging.LogRecord) -> bool:
         template = record.msg if isinstance(record.msg, str) else type(record.msg).__name__
-        key = (record.name, record.levelno, template)
+        try:
+            text = record.getMessage()
+        except Exception:
+            text = template
         now = self.clock()
-        window = self._windows.get(key)
-        if window is None or now - window.start >= self.window_s:
-            if len(self._windows) >= 1024:
-                self._forget(now)
-            self._windows[key] = _Window(now)
-            if window is not None and window.muted:
-                record.msg = f"{template} [{window.muted} more like this were not logged]"
-            return True
-        window.count += 1
-        if window.count <= self.burst:
-            return True
-        if window.count == self.burst + 1:
-            record.msg = f"{template} [repeating: more like this are muted for up to {self.window_s:g} s]"
-            return True
-        window.muted += 1
-        self.muted_total += 1
-        return False
+        notes = []
+        for key, limit in (
+            ((record.name, record.levelno, text, True), self.limits[0]),
+            ((record.name, record.levelno, template, False), self.limits[1]),
+        ):
+            window = self._windows.get(key)
+            if window is None or now - window.start >= self.window_s:
+                if len(self._windows) >= 1024:
+                    self._forget(now)
+                self._windows[key] = _Window(now)
+                if window is not None and window.muted:
+                    notes.append(f"{window.muted} more like this were not logged")
+                continue
+            window.count += 1
+            if window.count == limit + 1:
+                notes.append(f"repeating: more like this are muted for up to {self.window_s:g} s")
+            elif window.count > limit:
+                window.muted += 1
+                self.muted_total += 1
+                return False
+        if notes:
+            record.msg = f"{template} [{'; '.join(notes)}]"
+        return True
 
     def _forget(self, now: float) -> None:
         for key, window in list(self._windows.items()):

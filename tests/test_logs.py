@@ -54,12 +54,20 @@ def test_setup_logging_writes_journal_lines_without_a_timestamp_under_systemd(tm
 
 def test_a_flood_of_one_message_is_muted_and_counted() -> None:
     now = [0.0]
-    flood = RepeatFilter(burst=3, window_s=10, clock=lambda: now[0])
-    passed = [flood.filter(record("cannot accept %s", logging.WARNING, i)) for i in range(1000)]
+    flood = RepeatFilter(burst=3, template_burst=20, window_s=10, clock=lambda: now[0])
+    passed = [flood.filter(record("cannot accept %s", logging.WARNING, "EMFILE")) for _ in range(1000)]
     assert sum(passed) == 4  # three, then one that says the rest are muted
     assert flood.muted_total == 996
     other = record("another message")
     assert flood.filter(other)
     now[0] = 11.0
-    after = record("cannot accept %s", logging.WARNING, 1)
+    after = record("cannot accept %s", logging.WARNING, "EMFILE")
     assert flood.filter(after) and "996 more like this" in after.getMessage()
+
+
+def test_distinct_lines_of_one_template_pass_up_to_a_larger_bound() -> None:
+    flood = RepeatFilter(burst=3, template_burst=20, window_s=10, clock=lambda: 0.0)
+    plugins = [flood.filter(record("plugin %s loaded", logging.INFO, f"p{i}")) for i in range(12)]
+    assert all(plugins)  # a dozen plugins at start-up are a dozen lines, not a flood
+    numbered = [flood.filter(record("client %d failed", logging.WARNING, i)) for i in range(1000)]
+    assert sum(numbered) == 21
