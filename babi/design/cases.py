@@ -34,8 +34,8 @@ from typing import Any
 
 import numpy as np
 
-from babi.design.atomic_file import write_atomic
-from babi.design.document import read_document
+from babi.design.atomic_file import remove_stale_temps, write_atomic
+from babi.design.document import read_document, read_text
 from babi.errors import DesignError
 
 SCHEMA = "babi.design.cases"
@@ -161,16 +161,16 @@ class CaseBase(Sequence[Case]):
 
     @classmethod
     def load(cls, path: str | Path, *, dimensions: int = 10, create: bool = True) -> CaseBase:
-        """Open the case base at `path`; a missing file is an empty base if `create`."""
+        """Open the case base at `path`; a missing file is an empty base if `create`. What
+        killed writers left behind (`remove_stale_temps`) is removed first."""
         p = Path(path)
+        remove_stale_temps(p)
         try:
-            text = p.read_text(encoding="utf-8")
+            text = read_text(p, kind="case base")
         except FileNotFoundError:
             if create:
                 return cls(dimensions, path=p)
             raise DesignError(f"{p}: no such case base file") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise DesignError(f"{p}: cannot read case base: {exc}") from None
         return cls.from_json(text, source=str(p), dimensions=dimensions, path=p)
 
     @classmethod

@@ -20,8 +20,8 @@ from typing import Any
 
 import platformdirs
 
-from babi.design.atomic_file import write_atomic
-from babi.design.document import read_document
+from babi.design.atomic_file import remove_stale_temps, write_atomic
+from babi.design.document import read_document, read_text
 from babi.design.face import Frame, face_svg, talking_svg
 from babi.design.genes import Genes, motion_from_genes
 from babi.errors import DesignError
@@ -32,6 +32,7 @@ SCHEMA_VERSION = 1
 EMOTIONS = ("pleasure", "sadness", "anger", "surprise")
 ENV_DIR = "BABI_DESIGN_DIR"
 _NAME = re.compile(r"^[a-z0-9][a-z0-9_]{0,63}$")
+MAX_DESIGN_BYTES = 256 * 1024
 
 
 def design_name(name: str) -> str:
@@ -131,9 +132,10 @@ class DesignStore:
         return path
 
     def load(self, name: str) -> Design:
+        """The user's design `name`, else the shipped one (`DesignError` if it cannot be read)."""
         key = design_name(name)
         for path in self._candidates(key):
-            if path.is_file():
+            if os.path.lexists(path):
                 return self._read(path)
         raise DesignError(f"no design named {key!r} (known: {', '.join(self.names()) or 'none'}; store: {self.root})")
 
@@ -147,6 +149,12 @@ class DesignStore:
     def names(self) -> list[str]:
         found = {p.stem for d in self._dirs_existing() for p in d.glob("*.json") if _NAME.match(p.stem)}
         return sorted(found)
+
+    def load_shipped(self, name: str) -> Design | None:
+        """The design of this name shipped with babi, if there is one."""
+        key = design_name(name)
+        path = defaults_dir() / f"{key}.json"
+        return self._read(path) if path.is_file() else None
 
     def is_shipped(self, name: str) -> bool:
         key = design_name(name)
@@ -164,10 +172,11 @@ class DesignStore:
 
     @staticmethod
     def _read(path: Path) -> Design:
+        remove_stale_temps(path)
         try:
-            text = path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise DesignError(f"{path}: cannot read design: {exc}") from None
+            text = read_text(path, kind="design", limit=MAX_DESIGN_BYTES)
+        except FileNotFoundError:
+            raise DesignError(f"{path}: cannot read design: it does not exist") from None
         design = Design.from_json(text, source=str(path))
         if design.name != path.stem:
             raise DesignError(f"{path}: the file is named {path.stem!r} but holds design {design.name!r}")

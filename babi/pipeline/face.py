@@ -108,8 +108,11 @@ class FaceStage:
             try:
                 design = self.store.load(name)
             except BabiError as exc:
-                log.warning("design %s not loaded: %s", name, exc)
-                continue
+                shipped = self.store.load_shipped(name) if self.store.include_defaults else None
+                log.warning("design %s skipped: %s%s", name, exc, "; showing the shipped one" if shipped else "")
+                if shipped is None:
+                    continue
+                design = shipped
             self.designs[design.name] = design
             motion = design.motion()
             motions.add(

@@ -125,12 +125,26 @@ def test_a_killed_writer_leaves_the_old_or_the_new_file_never_a_torn_one(tmp_pat
         finally:
             proc.wait(timeout=10)
         base = CaseBase.load(path, dimensions=10)  # must parse: old or new, complete
+        assert list(path.parent.glob(".cases.json.*.tmp")) == [], "the killed writer's temp file is still there"
         # each kill can leave one extra case (killed between an add and its remove)
         assert 600 <= len(base) <= 601 + kills
         assert all(len(set(c.genes)) == 1 and c.score == c.genes[0] for c in base)
         sizes.add(path.stat().st_size)
     assert kills == 10
     assert len(sizes) > 1, "the writer never got to replace the file; the test proved nothing"
-    # leftover temp files from killed writers are harmless and never read as the case base
-    for tmp in path.parent.glob(".cases.json.*.tmp"):
-        tmp.unlink()
+
+
+def test_a_live_writers_temp_file_is_left_alone(tmp_path: Path) -> None:
+    path = tmp_path / "cases.json"
+    CaseBase(10).save(path)
+    live = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    try:
+        mine = tmp_path / f".cases.json.{live.pid}.abcd.tmp"
+        mine.write_text("half")
+        dead = tmp_path / ".cases.json.999999999.efgh.tmp"
+        dead.write_text("half")
+        CaseBase.load(path, dimensions=10)
+        assert mine.exists() and not dead.exists()
+    finally:
+        live.kill()
+        live.wait()

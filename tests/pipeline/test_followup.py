@@ -49,6 +49,8 @@ async def daemon(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
     config = parse_config(
         textwrap.dedent(
             """
+            [daemon]
+            plugin_dirs = ["plugins"]
             [speech]
             engine = "null"
             realtime = false
