@@ -146,16 +146,16 @@ class ControlServer:
         return len(self._clients)
 
     async def claim(self) -> None:
-        """Take the socket path, or refuse without touching it: check it, lock it, bind it
-        (not listening yet). The daemon calls this before it opens the body."""
-        if self._sock is not None:
+        """Take the socket path, or refuse without touching it: check it, lock it, remove a
+        stale socket a killed daemon left. The daemon calls this before it opens the body;
+        the socket itself appears at `start`, when requests can be served."""
+        if self._lock_fd is not None:
             return
         check_socket_path(self.path)
         prepare_socket_dir(self.path.parent)
         self._lock()
         try:
             self._replace_stale()
-            self._bind()
         except BaseException:
             self._unlock()
             raise
@@ -163,6 +163,7 @@ class ControlServer:
     async def start(self) -> None:
         """Serve requests (claiming the path first if that was not done)."""
         await self.claim()
+        self._bind()
         assert self._sock is not None
         self._sock.listen(min(socket.SOMAXCONN, 512))
         coro = self._accept_loop(self._sock)

@@ -445,14 +445,17 @@ class Daemon:
             )
             return ble
         from babi.transport.emulator import EmulatorTransport
-        from firmware_emulator.emulator import Emulator
+        from firmware_emulator.emulator import TRAIL_HZ, Emulator
         from firmware_emulator.framelog import FrameLog
 
         log_path = self._emulator_log or (config.resolve(config.emulator.log) if config.emulator.log else None)
         frame_log = FrameLog(log_path) if log_path else None
         if frame_log is not None:
             self._closers.insert(0, _sync_closer(frame_log.close))
-        return EmulatorTransport(Emulator(watchdog_s=config.emulator.watchdog_s, log=frame_log))
+        # The daemon's body keeps a minute of trajectory (a status page's trail), not hours.
+        return EmulatorTransport(
+            Emulator(watchdog_s=config.emulator.watchdog_s, log=frame_log, trail_max=int(60 * TRAIL_HZ))
+        )
 
     def _web_server(self, transport: Transport, matcher: MultilingualMatcher) -> WebServer:
         from babi.web.access import token_path

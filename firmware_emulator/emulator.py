@@ -12,6 +12,7 @@ import math
 from typing import Any
 
 from babi.errors import ConfigError
+from babi.history import History
 from babi.protocol import STOP, MotorCode
 from firmware_emulator.body import Body, BodyParams
 from firmware_emulator.chip import Chip, ChipEvent, Frame, Garbage
@@ -23,6 +24,11 @@ TRAIL_HZ = 50.0
 """Pose samples per simulated second kept for the trajectory picture."""
 
 TRAIL_MAX = 500_000
+"""Pose samples kept by default (the newest: 2.8 hours at `TRAIL_HZ`)."""
+
+FRAMES_MAX = 10_000
+"""Frames (and watchdog trips) kept: what a test or a status page looks at, not a log
+(the frame log on disk is the full record)."""
 
 
 class Emulator:
@@ -38,6 +44,8 @@ class Emulator:
         start_time: float = 0.0,
         step_hz: float = 500.0,
         params: BodyParams | None = None,
+        trail_max: int = TRAIL_MAX,
+        frames_max: int = FRAMES_MAX,
     ) -> None:
         if not math.isfinite(watchdog_s) or watchdog_s < 0:
             raise ConfigError(f"emulator watchdog_s must be >= 0 (0 disables it), got {watchdog_s!r}")
@@ -51,9 +59,9 @@ class Emulator:
         self.chip = Chip()
         self.body = Body(params)
         self.motors: MotorCode = STOP
-        self.frames: list[tuple[float, MotorCode]] = []
-        self.watchdog_trips: list[float] = []
-        self.trajectory: list[tuple[float, float, float, float]] = []
+        self.frames: History[tuple[float, MotorCode]] = History(maxlen=frames_max)
+        self.watchdog_trips: History[float] = History(maxlen=frames_max)
+        self.trajectory: History[tuple[float, float, float, float]] = History(maxlen=trail_max)
         self._last_frame_time = start_time
         self._trail_every = 1.0 / TRAIL_HZ
         self._next_sample = start_time
@@ -156,9 +164,8 @@ class Emulator:
             self._sample()
 
     def _sample(self) -> None:
-        if len(self.trajectory) < TRAIL_MAX:
-            b = self.body
-            self.trajectory.append((self.time - self.start_time, b.x_m, b.y_m, b.heading_deg))
+        b = self.body
+        self.trajectory.append((self.time - self.start_time, b.x_m, b.y_m, b.heading_deg))
         # A fixed grid from the start, so samples do not drift by a step each time.
         while self._next_sample <= self.time + 1e-9:
             self._next_sample += self._trail_every

@@ -8,6 +8,7 @@ so an interrupt just kills it.
 from __future__ import annotations
 
 import asyncio
+import collections
 import contextlib
 import io
 import logging
@@ -19,7 +20,8 @@ from pathlib import Path
 from typing import ClassVar
 
 from babi.errors import SpeechError
-from babi.speech.speaker import SpeakerBase, SpeechEventCallback
+from babi.history import History
+from babi.speech.speaker import HISTORY, SpeakerBase, SpeechEventCallback
 
 log = logging.getLogger(__name__)
 
@@ -102,7 +104,8 @@ class WavFileSpeaker(SpeakerBase):
     """Writes ``NNNN-slug.wav`` per utterance into `directory` (``speech.engine = "wavfile"``,
     ``speech.wav_dir``, ``speech.voice``, ``speech.rate_wpm``).
 
-    With ``realtime=True`` `speak` also lasts as long as the audio, as a voice would.
+    With ``realtime=True`` `speak` also lasts as long as the audio, as a voice would. Only
+    the newest `keep_files` files this speaker wrote are kept, so a long run cannot fill the disk.
     """
 
     name = "wavfile"
@@ -117,14 +120,17 @@ class WavFileSpeaker(SpeakerBase):
         realtime: bool = False,
         executable: str = "espeak-ng",
         on_event: SpeechEventCallback | None = None,
+        keep_files: int = HISTORY,
     ) -> None:
         super().__init__(on_event=on_event)
         self.directory = Path(directory)
+        self.keep_files = keep_files
+        self._written: collections.deque[Path] = collections.deque()
         self.voice = voice
         self.rate_wpm = rate_wpm
         self.realtime = realtime
         self.executable = executable
-        self.utterances: list[Utterance] = []
+        self.utterances: History[Utterance] = History(maxlen=HISTORY)
         self._count = 0
 
     async def start(self) -> None:
@@ -146,6 +152,9 @@ class WavFileSpeaker(SpeakerBase):
         with wave.open(str(path), "rb") as w:
             seconds = w.getnframes() / w.getframerate()
         self.utterances.append(Utterance(text, path, seconds, voice or self.voice))
+        self._written.append(path)
+        while len(self._written) > self.keep_files:
+            self._written.popleft().unlink(missing_ok=True)
         log.info("said %r -> %s (%.2f s, voice %s)", text, path, seconds, voice or self.voice)
         if self.realtime:
             await asyncio.sleep(seconds)

@@ -17,8 +17,12 @@ from pathlib import Path
 from typing import Protocol, runtime_checkable
 
 from babi.errors import SpeechError
+from babi.history import History
 
 log = logging.getLogger(__name__)
+
+HISTORY = 1000
+"""Plays a `RecordingPlayer` remembers."""
 
 
 @runtime_checkable
@@ -157,7 +161,7 @@ class RecordingPlayer:
 
     def __init__(self, *, realtime: bool = True) -> None:
         self.realtime = realtime
-        self.records: list[PlayRecord] = []
+        self.records: History[PlayRecord] = History(maxlen=HISTORY)
         self._stop = asyncio.Event()
 
     async def play(self, path: str | Path) -> None:

@@ -15,7 +15,12 @@ import re
 from collections.abc import Awaitable, Callable
 from typing import ClassVar, Literal, Protocol, runtime_checkable
 
+from babi.history import History
+
 log = logging.getLogger(__name__)
+
+HISTORY = 1000
+"""Utterances a speaker remembers (`NullSpeaker.spoken`, `WavFileSpeaker.utterances`)."""
 
 SpeechEventKind = Literal["speaking_started", "speaking_finished"]
 SpeechEventCallback = Callable[[SpeechEventKind, str], object]
@@ -143,7 +148,7 @@ class NullSpeaker(SpeakerBase):
 
     With ``realtime=True`` it takes as long as saying the text would (`estimate_duration`),
     so the face and the turn-taking behave as with a voice; else it returns at once.
-    `spoken` keeps every text, for headless runs and tests.
+    `spoken` keeps the last `HISTORY` texts, for headless runs and tests.
     """
 
     name = "null"
@@ -154,8 +159,8 @@ class NullSpeaker(SpeakerBase):
         super().__init__(on_event=on_event)
         self.realtime = realtime
         self.wpm = wpm
-        self.spoken: list[str] = []
-        self.voices_used: list[str | None] = []
+        self.spoken: History[str] = History(maxlen=HISTORY)
+        self.voices_used: History[str | None] = History(maxlen=HISTORY)
 
     async def _say(self, text: str, voice: str | None = None) -> None:
         log.info("say%s: %s", f" ({voice})" if voice else "", text)
