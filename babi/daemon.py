@@ -372,14 +372,12 @@ class Daemon:
         loop = asyncio.get_running_loop()
         shutdown = asyncio.Event()
         self._shutdown = shutdown
-        for sig in TERMINATING_SIGNALS:
-            loop.add_signal_handler(sig, self._on_signal, sig)
+        previous = self._catch_signals(loop)
         try:
             await self.start()
             # Again: a runtime that a plugin started may have taken them over (the GHC runtime
             # behind Duckling installs its own SIGINT and SIGQUIT handlers when it starts).
-            for sig in TERMINATING_SIGNALS:
-                loop.add_signal_handler(sig, self._on_signal, sig)
+            self._catch_signals(loop)
             await shutdown.wait()
             if self.signal is None:
                 log.info("shutting down")
@@ -387,8 +385,20 @@ class Daemon:
             try:
                 await self.close()
             finally:
-                for sig in TERMINATING_SIGNALS:
-                    loop.remove_signal_handler(sig)
+                for sig, handler in previous.items():
+                    signal.signal(sig, handler)
+
+    def _catch_signals(self, loop: asyncio.AbstractEventLoop) -> dict[signal.Signals, Any]:
+        """Plain `signal.signal` handlers that hand the signal to the loop, not asyncio's
+        `add_signal_handler`: that one passes signals through the loop's self-pipe, and when a
+        flood of thread wake-ups has filled the pipe the signal byte is dropped and SIGTERM is
+        lost (seen with a capture device that delivers faster than real time). A Python
+        handler runs whatever the pipe holds; the callback it queues is run by the loop."""
+
+        def handler(signum: int, frame: object) -> None:
+            loop.call_soon_threadsafe(self._on_signal, signal.Signals(signum))
+
+        return {sig: signal.signal(sig, handler) for sig in TERMINATING_SIGNALS}
 
     def request_shutdown(self) -> None:
         shutdown = getattr(self, "_shutdown", None)

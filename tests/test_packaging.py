@@ -42,6 +42,14 @@ def test_wheel_has_the_motions_tunes_and_builtin_plugins(tmp_path: Path) -> None
         "babi/design/face.js",
     ):
         assert name in names, name
+    # The service as a user installs it from the wheel: the config, the units, their docs.
+    for name, source in {
+        "babi/data/config.toml": "config.toml",
+        "babi/data/babi.service": "packaging/babi.service",
+        "babi/data/babi-user.service": "packaging/babi-user.service",
+        "babi/data/systemd.md": "docs/systemd.md",
+    }.items():
+        assert zipfile.ZipFile(wheel).read(name) == (REPO / source).read_bytes(), name
     entry_points = next(n for n in names if n.endswith("entry_points.txt"))
     text = zipfile.ZipFile(wheel).read(entry_points).decode()
     assert "[babi.plugins]" in text and "clock = babi_plugins.clock" in text
