@@ -227,7 +227,7 @@ def install_system(
                     "download",
                     model,
                     "--no-progress",
-                ]  # fmt: skip
+                ]
             )
             report.did(f"downloaded the {model!r} speech model as {user}")
         else:
@@ -297,7 +297,7 @@ def install_model_copy(source: Path, models: Path, uid: int, gid: int) -> Path:
 
 
 def _chown_tree(top: Path, uid: int, gid: int) -> None:
-    for directory, dirs, files in os.walk(top):
+    for directory, _dirs, files in os.walk(top):
         os.chown(directory, uid, gid)
         for name in files:
             os.chown(os.path.join(directory, name), uid, gid, follow_symlinks=False)

@@ -68,7 +68,7 @@ def test_service_install_in_a_clean_root(tmp_path: Path) -> None:
     assert "no bluetooth group" in result.stdout
     passwd = (root / "etc/passwd").read_text()
     entry = next(line for line in passwd.splitlines() if line.startswith("babi:"))
-    _, _, uid, gid, _, home, shell = entry.split(":")
+    _, _, uid, _gid, _, home, shell = entry.split(":")
     assert home == "/var/lib/babi" and shell == "/usr/sbin/nologin"
     groups = {line.split(":")[0]: line.split(":")[3] for line in (root / "etc/group").read_text().splitlines()}
     assert groups["dialout"] == "babi" and groups["audio"] == "babi" and "babi" in groups

@@ -39,7 +39,9 @@ def service_settings(unit: str) -> dict[str, list[str]]:
     """Each [Service] key's values, in order (a key may be given more than once)."""
     settings: dict[str, list[str]] = {}
     section = ""
-    for raw in open(unit, encoding="utf-8"):
+    with open(unit, encoding="utf-8") as file:
+        lines = file.read().splitlines()
+    for raw in lines:
         line = raw.strip()
         if line.startswith("["):
             section = line
