@@ -14,19 +14,22 @@ import asyncio
 import contextlib
 import dataclasses
 import logging
+import random
 from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any
+from typing import Any, Self
 
 from babi.config import VoiceConfig
 from babi.errors import BabiError
 from babi.events import CodeSent, EventBus, WakeWordDetected
 from babi.intents import IntentMatcher
 from babi.languages import MultilingualMatcher
+from babi.link import Backoff
 from babi.pipeline.intent import IntentStage
 from babi.pipeline.utterance import Utterance
 from babi.voice.capture import MicrophoneSource, WavFileSource
+from babi.voice.capture.microphone import refresh_devices
 from babi.voice.fallback import FallbackRecognizer, ServiceHealth, StreamingRecognizer
 from babi.voice.frontend import Commands, Heard, VoiceFrontEnd
 from babi.voice.record import record_from
@@ -82,8 +85,28 @@ class Hearing:
         return asdict(record)
 
 
+class _WatchedMicrophone(MicrophoneSource):
+    """A microphone that says when it opened: the device works again."""
+
+    def __init__(self, on_open: Callable[[], None], *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._on_open = on_open
+
+    async def __aenter__(self) -> Self:
+        await super().__aenter__()
+        self._on_open()
+        return self
+
+
 class VoiceInput:
-    """The microphone as a pipeline input; a missing microphone leaves the daemon text-only."""
+    """The microphone as a pipeline input.
+
+    A missing or broken microphone is not fatal: the daemon goes on text-only, says what
+    to fix once (a WARNING; DEBUG after), shows it in `babi status`, and tries the device
+    again with backoff, re-reading the device list each time, so a USB microphone plugged
+    in later is used. A device that goes away while in use is tried again the same way."""
+
+    RETRY = Backoff(initial_s=1.0, max_s=30.0, jitter=0.1)
 
     def __init__(
         self,
@@ -94,31 +117,74 @@ class VoiceInput:
         commands: Commands,
         is_speaking: Callable[[], bool],
         ears: Ears | None = None,
+        retry: Backoff | None = None,
     ) -> None:
         self.config = config
         self.intents = intents
         self.bus = bus
         self.commands = commands
         self.is_speaking = is_speaking
+        self.retry = retry or self.RETRY
         self.heard = 0
         self.error: str | None = None
         self.ears = ears or Ears(config, intents, bus, phrases_of(commands, config.asr.lang))
+        self.attempts = 0
+        self.retry_at: float | None = None
         self._logging: set[asyncio.Task[None]] = set()
+        self._rng = random.Random()
 
     async def run(self) -> None:
-        source = MicrophoneSource(self.config.device or None, frame_ms=self.config.vad.frame_ms)
+        loop = asyncio.get_running_loop()
+        failures = 0
         try:
-            async with self.ears.recognizer() as recognizer:
-                front = front_end(
-                    self.ears.tap(source), self.config, self.commands, self._on_heard, self.is_speaking, recognizer
-                )
-                await front.run()
-        except BabiError as exc:
-            self.error = str(exc)
-            log.error("voice input off, text only: %s", exc)
+            while True:
+                self.attempts += 1
+                heard_before = self.heard
+                started = loop.time()
+                try:
+                    await self._listen()
+                    problem = "the microphone stopped delivering audio (unplugged?)"
+                except asyncio.CancelledError:
+                    raise
+                except Exception as exc:  # PortAudio, cffi, ALSA: whatever the device does
+                    problem = str(exc) if isinstance(exc, BabiError) else f"{type(exc).__name__}: {exc}"
+                if self.heard > heard_before or loop.time() - started > 60:
+                    failures = 0  # it worked for a while: start the backoff again
+                delay = self.retry.delay(failures, self._rng)
+                self._failed(problem, first=failures == 0 and self.error is None, delay=delay)
+                self.retry_at = loop.time() + delay
+                failures += 1
+                await asyncio.sleep(delay)
+                await asyncio.to_thread(refresh_devices)
         finally:
             for task in self._logging:
                 task.cancel()
+
+    async def _listen(self) -> None:
+        source = _WatchedMicrophone(self._opened, self.config.device or None, frame_ms=self.config.vad.frame_ms)
+        async with self.ears.recognizer() as recognizer:
+            front = front_end(
+                self.ears.tap(source), self.config, self.commands, self._on_heard, self.is_speaking, recognizer
+            )
+            await front.run()
+
+    def _opened(self) -> None:
+        if self.error is not None:
+            log.warning("microphone %s works now; listening", self.config.device or "(default)")
+            self.error = None
+            self.retry_at = None
+
+    def _failed(self, problem: str, *, first: bool, delay: float) -> None:
+        self.error = problem
+        if first:
+            log.warning(
+                "voice input off, text only: %s. Plug in a microphone or fix voice.device (`babi doctor` "
+                "lists the devices); babi tries again every %g s at most",
+                problem,
+                self.retry.max_s,
+            )
+        else:
+            log.debug("microphone still unavailable (%s); next try in %.1f s", problem, delay)
 
     async def _on_heard(self, heard: Heard) -> None:
         admitted = await self.ears.admit(heard)
@@ -140,11 +206,16 @@ class VoiceInput:
         log.info("heard %r -> %s %s", hearing.heard.text, record["extra"]["intent"], record["extra"]["reply"])
 
     def status(self) -> dict[str, object]:
+        loop = asyncio.get_running_loop()
+        retry_in = None if self.retry_at is None or self.error is None else max(0.0, self.retry_at - loop.time())
         return {
             "input": "mic",
             "device": self.config.device or "default",
+            "state": "text only, retrying" if self.error else "listening",
             "heard": self.heard,
             "error": self.error,
+            "attempts": self.attempts,
+            "retry_in_s": None if retry_in is None else round(retry_in, 1),
             **self.ears.status(),
         }
 

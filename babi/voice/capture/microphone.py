@@ -50,6 +50,20 @@ def import_sounddevice() -> ModuleType:
     return module
 
 
+def refresh_devices() -> None:
+    """Make PortAudio list the devices again (it reads them once, at initialization): the way
+    sounddevice's maintainer gives for a device plugged in later (python-sounddevice#125).
+    Only while no stream of ours is open; a missing PortAudio is left to the next open."""
+    try:
+        sd = import_sounddevice()
+        sd._terminate()
+        sd._initialize()
+    except (AudioError, OSError, AttributeError) as exc:
+        log.debug("cannot refresh the device list: %s", exc)
+    except Exception as exc:  # sounddevice.PortAudioError
+        log.debug("cannot refresh the device list: %s", exc)
+
+
 def input_devices(sd: ModuleType) -> list[str]:
     names = []
     for index, dev in enumerate(sd.query_devices()):
@@ -80,7 +94,7 @@ class MicrophoneSource:
     def _open_settings(self, sd: ModuleType) -> int:
         try:
             info = sd.query_devices(self.device, "input")
-        except ValueError as exc:
+        except (ValueError, sd.PortAudioError) as exc:
             found = input_devices(sd)
             listing = "; ".join(found) if found else "none (no sound card or capture device)"
             raise AudioError(f"no input device {self.device!r}: {exc}. Input devices: {listing}") from None
