@@ -38,7 +38,7 @@ from babi.pipeline.announce import Announcer, BodyPosture, SkillHost
 from babi.pipeline.followup import FollowUps
 from babi.plugins import PluginManager
 from babi.speech.engines import create_player, create_speaker, start_speaker
-from babi.speech.player import AudioPlayer
+from babi.speech.player import AudioPlayer, report_missing_players
 from babi.speech.speaker import Speaker
 from babi.tasks import TaskSupervisor
 from babi.transport import Transport
@@ -138,11 +138,13 @@ class Daemon:
         self._closers.append(speaker.stop)
         with self._blame("emulator.log" if config.transport.kind == "emulator" else "transport.kind"):
             transport = self._transport_override or self._make_transport()
+        player = self._player_override or create_player(config.audio)
+        report_missing_players([getattr(speaker, "player", None), player])
         self.body = Body(
             transport,
             motions,
             self.bus,
-            player=self._player_override or create_player(config.audio),
+            player=player,
             scheduler_config=scheduler_config(config),
             backoff=backoff(config),
             spawn=self.tasks.spawn_owned,

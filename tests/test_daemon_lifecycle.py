@@ -263,3 +263,23 @@ def test_400_idle_connections_with_256_file_descriptors(tmp_path: Path) -> None:
     assert "Traceback" not in log
     assert len(log.splitlines()) < 80, f"{len(log.splitlines())} log lines"
     assert len(log) < 20_000
+
+
+def test_a_missing_aplay_is_one_warning_naming_speech_and_motion_audio(tmp_path: Path) -> None:
+    empty = tmp_path / "bin"
+    empty.mkdir()
+    daemon = start_daemon(
+        tmp_path,
+        config='[speech]\nengine = "pyttsx3"\noutput = "player"\n[audio]\nplayer = "aplay"\n',
+        env={"PATH": str(empty)},  # a host without alsa-utils
+    )
+    try:
+        assert daemon.say("dance").returncode == 0
+        assert daemon.say("tell me a joke").returncode == 0
+        time.sleep(1.0)
+    finally:
+        log = daemon.stop()
+    lines = [line for line in log.splitlines() if "not found on PATH" in line]
+    assert len(lines) == 1, lines
+    assert " WARNING " in lines[0] and "speech and motion audio (sing, dance) are silent" in lines[0]
+    assert " ERROR " not in log and "Traceback" not in log

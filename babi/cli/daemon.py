@@ -101,6 +101,8 @@ def _say(args: argparse.Namespace) -> int:
             return 1
     else:
         print(reply.get("reply") or f"({reply.get('command') or 'no answer'})")
+    if reply.get("speech_dropped"):
+        print("babi: (not spoken: BaBi's speech queue was full)", file=sys.stderr)
     return 0
 
 

@@ -35,6 +35,8 @@ class Reply:
     spoken: bool = False
     interrupted: bool = False
     """A stop came after the utterance and before its answer: nothing was said or moved."""
+    speech_dropped: bool = False
+    """The answer was not spoken: the speech queue was full (more answers than BaBi can say)."""
     question: bool = False
     """The reply asks something: the next utterance is its answer (`babi.pipeline.followup`)."""
     t_received: float = 0.0
@@ -51,6 +53,7 @@ class Reply:
             "language": self.language,
             "spoken": self.spoken,
             "interrupted": self.interrupted,
+            "speech_dropped": self.speech_dropped,
             "question": self.question,
             "timings_ms": {
                 "intent": round((self.t_intent - self.t_received) * 1000, 3),
@@ -104,6 +107,7 @@ class Replier:
         loop = asyncio.get_running_loop()
         language = utterance.intent.language if utterance.intent is not None else None
         spoken = False if interrupted else self.speech.say(text, language=language)
+        dropped = bool(text) and not interrupted and not spoken
         reply = Reply(
             text=text,
             intent="command" if command else "chat",
@@ -113,6 +117,7 @@ class Replier:
             language=language,
             spoken=spoken,
             interrupted=interrupted,
+            speech_dropped=dropped,
             question=question and not interrupted,
             t_received=utterance.t_received,
             t_intent=utterance.t_intent,

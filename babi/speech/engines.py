@@ -49,7 +49,11 @@ def _create_speaker(config: SpeechConfig, on_event: SpeechEventCallback | None) 
             rate_wpm=config.rate_wpm,
             volume=config.volume,
             on_event=on_event,
-            player=SubprocessPlayer(config.player_command) if output == "player" else None,
+            player=(
+                SubprocessPlayer(config.player_command, part="speech", setting="speech.player_command")
+                if output == "player"
+                else None
+            ),
         )
     if config.engine == "wavfile":
         directory = Path(config.wav_dir) if config.wav_dir else Path(tempfile.gettempdir()) / "babi-speech"

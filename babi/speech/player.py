@@ -61,16 +61,25 @@ class SubprocessPlayer:
     """Plays through a command line, ``aplay -q FILE`` by default (``audio.player = "aplay"``).
 
     Cancelling `play` or calling `stop` terminates the process. A missing command, a
-    missing file or a failing player (no sound card: "audio open error") is logged at
-    ERROR the first time and at DEBUG after, and `play` returns normally.
+    missing file or a failing player (no sound card: "audio open error") is logged as a
+    WARNING naming the `part` of babi that goes silent and the `setting` that changes it,
+    the first time only (DEBUG after), and `play` returns normally: the robot still moves.
     """
 
     name = "aplay"
 
-    def __init__(self, command: Sequence[str] = ("aplay", "-q")) -> None:
+    def __init__(
+        self,
+        command: Sequence[str] = ("aplay", "-q"),
+        *,
+        part: str = "motion audio (sing, dance)",
+        setting: str = "audio.command",
+    ) -> None:
         if not command:
             raise SpeechError("audio player command is empty")
         self.command = tuple(command)
+        self.part = part
+        self.setting = setting
         self._procs: set[asyncio.subprocess.Process] = set()
         self._reported: set[str] = set()
         self.last_error: str | None = None
@@ -79,13 +88,21 @@ class SubprocessPlayer:
     def available(self) -> bool:
         return shutil.which(self.command[0]) is not None
 
+    def missing_program(self) -> str | None:
+        """The player program when it is not on PATH."""
+        return None if self.available else self.command[0]
+
+    def reported(self) -> None:
+        """The missing program was reported already (`report_missing_players`): say no more."""
+        self._reported.add("no-command")
+
     def _error(self, key: str, message: str) -> None:
         self.last_error = message
         if key in self._reported:
             log.debug("%s", message)
         else:
             self._reported.add(key)
-            log.error("%s", message)
+            log.warning("%s", message)
 
     async def play(self, path: str | Path) -> None:
         path = Path(path)
@@ -96,8 +113,8 @@ class SubprocessPlayer:
         if exe is None:
             self._error(
                 "no-command",
-                f"audio player {self.command[0]!r} not found on PATH; "
-                "motion audio is off (install alsa-utils for aplay)",
+                f"{self.command[0]!r} not found on PATH: {self.part} is silent "
+                f"(install alsa-utils for aplay, or set {self.setting})",
             )
             return
         proc = await asyncio.create_subprocess_exec(
@@ -136,6 +153,29 @@ class SubprocessPlayer:
                 with contextlib.suppress(ProcessLookupError):
                     proc.kill()
                 await proc.wait()
+
+
+def report_missing_players(players: Sequence[AudioPlayer | None]) -> list[str]:
+    """One WARNING per missing player program, naming every part it leaves silent (at start,
+    instead of one message per player at its first play); returns the programs."""
+    missing: dict[str, list[SubprocessPlayer]] = {}
+    for player in players:
+        if isinstance(player, SubprocessPlayer):
+            program = player.missing_program()
+            if program is not None:
+                missing.setdefault(program, []).append(player)
+    for program, users in missing.items():
+        parts = " and ".join(p.part for p in users)
+        log.warning(
+            "%r not found on PATH: %s %s silent; install alsa-utils (aplay), or set %s",
+            program,
+            parts,
+            "is" if len(users) == 1 else "are",
+            " / ".join(p.setting for p in users),
+        )
+        for player in users:
+            player.reported()
+    return list(missing)
 
 
 @dataclass(slots=True)

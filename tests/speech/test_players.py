@@ -31,7 +31,8 @@ SLOW_PLAYER = (
 
 
 def _errors(caplog) -> list[str]:
-    return [r.getMessage() for r in caplog.records if r.name == "babi.speech.player" and r.levelno >= logging.ERROR]
+    """What the player said went wrong: WARNINGs (the robot carries on without sound)."""
+    return [r.getMessage() for r in caplog.records if r.name == "babi.speech.player" and r.levelno >= logging.WARNING]
 
 
 @pytest.mark.skipif(shutil.which("aplay") is None, reason="aplay (alsa-utils) not installed")
@@ -50,7 +51,21 @@ async def test_missing_player_command_logs_once(short_wav, caplog):
     await player.play(short_wav)
     await player.play(short_wav)
     errors = _errors(caplog)
-    assert len(errors) == 1 and "'babi-no-such-player' not found on PATH" in errors[0]
+    assert len(errors) == 1 and "'babi-no-such-player' not found on PATH: motion audio" in errors[0]
+    assert "audio.command" in errors[0]
+
+
+async def test_one_warning_at_start_names_every_part_a_missing_player_silences(short_wav, caplog):
+    from babi.speech.player import report_missing_players
+
+    speech = SubprocessPlayer(("babi-no-such-player",), part="speech", setting="speech.player_command")
+    music = SubprocessPlayer(("babi-no-such-player", "-q"))
+    assert report_missing_players([speech, None, music, RecordingPlayer()]) == ["babi-no-such-player"]
+    await speech.play(short_wav)
+    await music.play(short_wav)
+    [warning] = _errors(caplog)
+    assert "speech and motion audio (sing, dance) are silent" in warning
+    assert "speech.player_command / audio.command" in warning
 
 
 async def test_missing_file_logs_and_returns(tmp_path, caplog):
