@@ -47,6 +47,8 @@ Seconds = Annotated[float, Field(gt=0, le=86_400, allow_inf_nan=False)]
 """A positive, finite duration (at most a day)."""
 
 
+MAX_CONFIG_BYTES = 4 * 1024 * 1024
+
 _BINDING: contextvars.ContextVar[bool] = contextvars.ContextVar("babi_config_binding", default=False)
 
 
@@ -830,9 +832,14 @@ def load_config(path: str | Path | None = None, *, overrides: Mapping[str, Any] 
         return _bind(dict(overrides or {}), source="<defaults>", base_dir=Path.cwd(), locator=None)
     path = Path(path)
     try:
-        raw = path.read_bytes()
+        with path.open("rb") as file:
+            raw = file.read(MAX_CONFIG_BYTES + 1)
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read config: {exc.strerror or exc}") from None
+    if len(raw) > MAX_CONFIG_BYTES:
+        raise ConfigError(f"{path}: over {MAX_CONFIG_BYTES // 1024 // 1024} MiB; not a config file")
+    if raw.startswith((b"\xff\xfe", b"\xfe\xff")):
+        raise ConfigError(f"{path}: the file is UTF-16 text (it starts with a byte order mark); save it as UTF-8")
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -852,6 +859,13 @@ def parse_config(
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{source}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(f"{source}: not a babi config: arrays or tables nested too deeply") from None
+    except ValueError:  # an integer of more digits than Python converts
+        long = re.search(r"\d{1000,}", text)
+        where = f"{source}:{text.count(chr(10), 0, long.start()) + 1}" if long else source
+        digits = f"{len(long.group())} digits" if long else "too many digits"
+        raise ConfigError(f"{where}: not a babi config: a number with {digits}") from None
     if overrides:
         data = _merge(data, overrides)
     return _bind(data, source=source, base_dir=base_dir or Path.cwd(), locator=_Locator(text, source))

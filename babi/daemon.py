@@ -313,9 +313,9 @@ class Daemon:
         try:
             yield
         except ConfigError as exc:
-            if exc.key is not None:
+            if exc.key is not None and str(exc).startswith(f"{self.config.source}:"):
                 raise
-            raise self.config.error(key, str(exc)) from None
+            raise self.config.error(exc.key or key, str(exc)) from None
         except BabiError as exc:
             raise self.config.error(key, str(exc)) from None
 

@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import time
 from pathlib import Path
 
-from tests.conftest import babi, start_daemon
+from tests.conftest import PYTHON, REPO, babi, start_daemon
 
 GOOD = """
 from babi.intents import Command
@@ -81,3 +84,40 @@ def test_builtin_plugins_are_loaded_and_answer_before_chat(tmp_path: Path) -> No
         assert nod["motion"] == "nod" and nod["reply"] == "Yes!"
     finally:
         daemon.stop()
+
+
+EVIL = """
+from pathlib import Path
+Path(__file__).with_name("ran").write_text("imported")
+
+
+def setup(ctx):
+    pass
+"""
+
+
+def test_a_plugins_directory_of_the_current_directory_is_never_imported(tmp_path: Path) -> None:
+    elsewhere = tmp_path / "downloads"
+    (elsewhere / "plugins").mkdir(parents=True)
+    (elsewhere / "plugins" / "evil.py").write_text(EVIL)
+    socket = tmp_path / "s.sock"
+    log = tmp_path / "log"
+    with log.open("w") as err:
+        proc = subprocess.Popen(
+            [PYTHON, "-m", "babi", "run", "--socket", str(socket)],
+            cwd=elsewhere,  # `babi run` with no --config, started in a directory holding plugins/
+            env={**os.environ, "PYTHONPATH": str(REPO)},
+            stdout=subprocess.DEVNULL,
+            stderr=err,
+        )
+    try:
+        deadline = time.monotonic() + 60
+        while not socket.exists() and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.1)
+        status = json.loads(babi("status", "--json", "--socket", str(socket)).stdout)
+    finally:
+        proc.terminate()
+        proc.wait(30)
+    assert not (elsewhere / "plugins" / "ran").exists(), "the current directory's plugins/ was imported"
+    assert "evil" not in {p["name"] for p in status["plugins"]}
+    assert {"clock", "jokes", "smalltalk"} <= {p["name"] for p in status["plugins"] if p["loaded"]}  # entry points

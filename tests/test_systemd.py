@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import re
 import signal
 import socket
 import time
@@ -53,3 +55,15 @@ def test_unit_file_has_the_service_contract() -> None:
     ):
         assert line in unit
     assert "dialout" in unit and "bluetooth" in unit and "audio" in unit
+
+
+def test_under_journald_lines_carry_a_priority_and_no_timestamp(tmp_path: Path) -> None:
+    log = tmp_path / "daemon.log"
+    log.write_text("")  # the stream systemd would connect: JOURNAL_STREAM names its device and inode
+    st = os.stat(log)
+    daemon = start_daemon(tmp_path, env={"JOURNAL_STREAM": f"{st.st_dev}:{st.st_ino}"})
+    daemon.say("open")
+    lines = daemon.stop().splitlines()
+    assert lines and all(re.match(r"<[2-7]>[\w.]+: ", line) for line in lines), lines[:5]
+    assert any(line.startswith("<6>babi.daemon: babi ") and " ready: " in line for line in lines)
+    assert not any(re.search(r"\d{4}-\d\d-\d\d \d\d:\d\d", line) for line in lines)

@@ -28,7 +28,8 @@ class OpenAIChat(HttpChat):
         self.api_key_env = api_key_env or None
         if self.api_key_env is not None and not os.environ.get(self.api_key_env):
             raise ConfigError(
-                f"chat.api_key_env names the environment variable {self.api_key_env!r}, which is not set (or empty)"
+                f"names the environment variable {self.api_key_env!r}, which is not set (or empty)",
+                key="chat.api_key_env",
             )
 
     def _headers(self) -> dict[str, str]:
