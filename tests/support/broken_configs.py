@@ -38,7 +38,7 @@ KEYED: list[tuple[str, str, str]] = [
         "backoff max < initial",
         "[transport.link]\nbackoff_initial_s = 5.0\nbackoff_max_s = 1.0\n",
         "transport.link.backoff_max_s",
-    ),  # fmt: skip
+    ),
     ("backoff jitter 2", "[transport.link]\nbackoff_jitter = 2.0\n", "transport.link.backoff_jitter"),
     ("watchdog negative", "[emulator]\nwatchdog_s = -2.0\n", "emulator.watchdog_s"),
     ("emulator log in a missing dir", '[emulator]\nlog = "{dir}/no/such/dir/frames.jsonl"\n', "emulator.log"),
@@ -62,7 +62,7 @@ KEYED: list[tuple[str, str, str]] = [
         '[chat]\nbackend = "openai"\nbase_url = "http://127.0.0.1:9"\nmodel = "m"\n'
         'api_key_env = "BABI_CORPUS_NO_SUCH_KEY"\n',
         "chat.api_key_env",
-    ),  # fmt: skip
+    ),
     ("chat backend unknown", '[chat]\nbackend = "no-such-backend"\n', "chat.backend"),
     ("misspelt chat key", "[chat]\nbakend = 'openai'\n", "chat.bakend"),
     ("speech engine", '[speech]\nengine = "festival"\n', "speech.engine"),
@@ -77,7 +77,7 @@ KEYED: list[tuple[str, str, str]] = [
         "command unknown motion",
         '[commands.wave]\nphrases = ["wave"]\nmotion = "no_such_motion"\n',
         "commands.wave.motion",
-    ),  # fmt: skip
+    ),
     ("command empty phrase", '[commands.wave]\nphrases = ["!!!"]\n', "commands.wave.phrases"),
     ("vad aggressiveness", "[voice.vad]\naggressiveness = 7\n", "voice.vad.aggressiveness"),
     ("vad frame", "[voice.vad]\nframe_ms = 25\n", "voice.vad.frame_ms"),
