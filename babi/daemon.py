@@ -464,9 +464,12 @@ class Daemon:
         frame_log = FrameLog(log_path) if log_path else None
         if frame_log is not None:
             self._closers.insert(0, _sync_closer(frame_log.close))
-        # The daemon's body keeps a minute of trajectory (a status page's trail), not hours.
+        # The daemon's body keeps a minute of trajectory (a status page's trail) and its last
+        # thousand frames, not hours of them: the frame log is the full record.
         return EmulatorTransport(
-            Emulator(watchdog_s=config.emulator.watchdog_s, log=frame_log, trail_max=int(60 * TRAIL_HZ))
+            Emulator(
+                watchdog_s=config.emulator.watchdog_s, log=frame_log, trail_max=int(60 * TRAIL_HZ), frames_max=1000
+            )
         )
 
     def _web_server(self, transport: Transport, matcher: MultilingualMatcher) -> WebServer:
