@@ -278,20 +278,22 @@ def configs(limit: int | None) -> dict[str, Any]:
                 rc, err = out.returncode, out.stderr.strip()
             except subprocess.TimeoutExpired:
                 rc, err = None, "still running after 60 s"
-            started = rc is None or rc == 0 or "ready" in err
-            lines = err.splitlines()
-            one_line = len(lines) == 1 and lines[0].startswith("babi: ")
+            started = rc is None or rc == 0 or " ready: " in err
+            # The error is the last line, in one line; what the daemon logged at start before
+            # it found the fault (plugins loading, at the config's log level) may come first.
+            last = err.splitlines()[-1] if err else ""
+            clean = last.startswith("babi: ") and "Traceback" not in err
             if key is not None:
                 results["keyed"] += 1
-                good = one_line and re.match(rf"babi: {re.escape(str(path))}:\d+: {re.escape(key)}: ", lines[0])
+                good = clean and re.match(rf"babi: {re.escape(str(path))}:\d+: {re.escape(key)}: ", last)
                 results["keyed_ok"] += bool(good) and not started
             else:
                 results["whole"] += 1
-                good = one_line and lines[0].startswith(f"babi: {path}")
+                good = clean and len(err.splitlines()) == 1 and last.startswith(f"babi: {path}")
                 results["whole_ok"] += bool(good) and not started
             results["started"] += started
             if not good or started:
-                results["failures"].append(f"{name}: {err[:200]}")
+                results["failures"].append(f"{name}: {last[:300]}")
             if number % 10 == 0:
                 progress(f"configs: {number}/{len(cases)}")
     return results
@@ -497,8 +499,9 @@ def report(results: dict[str, Any]) -> tuple[str, list[str]]:
     total = c["keyed"] + c["whole"]
     ok = c["keyed_ok"] + c["whole_ok"]
     lines.append(
-        f"| broken configs | {ok}/{total} refused in one line ({c['keyed_ok']}/{c['keyed']} with file, line and "
-        f"key; {c['whole_ok']}/{c['whole']} not configs at all, naming the file); {c['started']} started | 100 %, "
+        f"| broken configs | {ok}/{total} refused with a one-line error, no traceback ({c['keyed_ok']}/{c['keyed']} "
+        f"with file, line and key; {c['whole_ok']}/{c['whole']} not configs at all, naming the file); "
+        f"{c['started']} started | 100 %, "
         f"none starting | {goals.check(ok == total and not c['started'], 'configs')} |"
     )
     for row in results["signals"]:

@@ -134,7 +134,8 @@ def _status(args: argparse.Namespace) -> int:
     else:
         print(f"web:    {web.get('state', 'off')}{' - ' + web['error'] if web.get('error') else ''}")
     voice = reply.get("voice") or {}
-    print(f"voice:  {voice.get('input', 'none')}{' - ' + voice['error'] if voice.get('error') else ''}")
+    retry = f" (text only; next try in {voice['retry_in_s']:.0f} s)" if voice.get("retry_in_s") is not None else ""
+    print(f"voice:  {voice.get('input', 'none')}{' - ' + voice['error'] if voice.get('error') else ''}{retry}")
     for plugin in reply["plugins"]:
         mark = "ok" if plugin["loaded"] else f"FAILED: {plugin['error']}"
         print(f"plugin: {plugin['name']} ({mark})")
