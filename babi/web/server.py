@@ -23,7 +23,7 @@ from typing import Any, Protocol
 from aiohttp import WSMsgType, web
 
 from babi.config import WebConfig
-from babi.control import MAX_REQUEST, Handler, dispatch
+from babi.control import MAX_REQUEST, ControlError, Handler, decode_request, dispatch
 from babi.design.face import TALK_PERIOD_MS
 from babi.errors import BabiError
 from babi.events import Event, EventBus, FaceChanged
@@ -231,17 +231,9 @@ class WebServer:
                     status=415,
                 )
             try:
-                payload = json.loads(await request.read())
-            except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-                return web.json_response({"ok": False, "error": f"not a JSON request: {exc}"}, status=400)
-            if not isinstance(payload, dict):
-                return web.json_response(
-                    {
-                        "ok": False,
-                        "error": f'the body must be a JSON object like {{"text": "open"}}, not {payload!r:.80}',
-                    },
-                    status=400,
-                )
+                payload = decode_request(await request.read())
+            except ControlError as exc:  # deep nesting, huge numbers and NaN too: the socket's rules
+                return web.json_response({"ok": False, "error": str(exc)}, status=400)
         return _reply_response(await dispatch(self.handlers, {**payload, "type": kind, "source": "web"}))
 
     # --- the event stream -------------------------------------------------------------
@@ -320,12 +312,9 @@ class WebServer:
 
     def _on_client_text(self, client: Client, data: str, inflight: set[asyncio.Task[None]]) -> None:
         try:
-            request = json.loads(data)
-        except json.JSONDecodeError as exc:
-            client.put(_error_message(f"not a JSON request: {exc}"))
-            return
-        if not isinstance(request, dict):
-            client.put(_error_message('a request must be a JSON object like {"type": "say", "text": "open"}'))
+            request = decode_request(data)
+        except ControlError as exc:
+            client.put(_error_message(str(exc)))
             return
         if request.get("type") not in self.handlers:
             client.put(

@@ -100,6 +100,8 @@ async def test_the_api_answers_as_the_control_socket_does(daemon: Daemon) -> Non
         ("api/say", b"{}", {"Content-Type": "application/json"}, 400, "needs a non-empty string 'text'"),
         ("api/say", b'{"text": "open"}', {"Content-Type": "text/plain"}, 415, "send JSON"),
         ("api/say", b"\xff\xfe", {"Content-Type": "application/json"}, 400, "not a JSON request"),
+        ("api/say", b"[" * 1000 + b"]" * 1000, {"Content-Type": "application/json"}, 400, "nested too deeply"),
+        ("api/say", b'{"text": ' + b"9" * 5000 + b"}", {"Content-Type": "application/json"}, 400, "5000 digits"),
         ("api/listen", b'{"path": "/etc/passwd"}', {"Content-Type": "application/json"}, 404, "no such request"),
         ("api/fly", b"{}", {"Content-Type": "application/json"}, 404, "no such request 'fly'"),
         ("api/motion", b'{"name": "fly"}', {"Content-Type": "application/json"}, 400, "no motion named 'fly'"),
@@ -126,6 +128,8 @@ async def test_garbage_on_the_websocket_gets_an_error_and_the_daemon_lives(daemo
         cases = [
             ("not json", "not a JSON request"),
             ("[1, 2]", "must be a JSON object"),
+            ("[" * 1000 + "]" * 1000, "nested too deeply"),
+            ('{"type": "say", "text": ' + "9" * 5000 + "}", "5000 digits"),
             ('{"type": "fly"}', "unknown request type 'fly' (known: say, stop, status, motion)"),
             ('{"type": "listen", "path": "/etc/passwd"}', "unknown request type 'listen'"),
             ('{"type": "say", "id": 3}', "needs a non-empty string 'text'"),
