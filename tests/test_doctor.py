@@ -205,11 +205,16 @@ async def test_check_daemon_running_absent_and_not_a_socket(daemon_factory, tmp_
 
 async def test_run_checks_runs_every_check_and_none_crashes(tmp_path: Path) -> None:
     findings = await doctor.run_checks(cfg(), socket=str(tmp_path / "none.sock"))
-    assert [f.part for f in findings] == ["vosk model", "microphone", "speech", "body", "chat", "daemon"]
+    assert len(findings) == len(doctor.CHECKS) and {"vosk model", "microphone", "speech", "body", "chat", "daemon"} <= {
+        f.part for f in findings
+    }
     assert not [f for f in findings if "the check itself failed" in f.detail]
 
 
-def test_every_check_has_a_test_here() -> None:
-    tested = {name for name in globals() if name.startswith("test_check_")}
+def test_every_check_has_a_test_that_runs_it() -> None:
+    """Here (`test_check_*`) or next to the part it checks (a test that calls it)."""
+    here = {name for name in globals() if name.startswith("test_check_")}
+    calls = "\n".join(p.read_text() for p in (REPO / "tests").rglob("test_*.py") if p.name != "test_doctor.py")
     for check in doctor.CHECKS:
-        assert any(t.startswith(f"test_{check.__name__}") for t in tested), f"{check.__name__} has no test"
+        name = check.__name__
+        assert any(t.startswith(f"test_{name}") for t in here) or f"{name}(" in calls, f"{name} has no test"

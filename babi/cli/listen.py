@@ -193,7 +193,8 @@ def _through_daemon(args: argparse.Namespace) -> int:
     dropped = reply.get("dropped") or {}
     if dropped:
         print(f"babi: dropped {_dropped(dropped)}", file=sys.stderr)
-    if not reply["utterances"]:
+    if not reply["utterances"] and set(dropped) != {"asleep"}:
+        # Nothing heard is a failure, except when the wake word gate did as configured.
         raise BabiError(
             f"nothing was heard in {path}" + (f": {_dropped(dropped)}" if dropped else " (no speech found)")
         )
@@ -212,7 +213,12 @@ def _through_daemon(args: argparse.Namespace) -> int:
     return 0
 
 
-DROP_REASONS = {"while_speaking": "heard while BaBi was speaking (voice.half_duplex lets only stop words through then)"}
+DROP_REASONS = {
+    "while_speaking": "heard while BaBi was speaking (voice.half_duplex lets only stop words through then)",
+    "asleep": "heard while BaBi was asleep (no wake word before it: voice.wake)",
+    "too_short": "too short for speech (voice.vad.min_speech_ms)",
+    "empty": "with no words recognized",
+}
 
 
 def _dropped(dropped: dict[str, int]) -> str:

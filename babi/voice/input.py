@@ -365,9 +365,14 @@ async def listen_file(
     hearings: list[Hearing] = []
     ears = ears or Ears(config, intents, bus, phrases_of(commands, config.asr.lang))
 
+    asleep = 0
+
     async def on_heard(heard: Heard) -> None:
+        nonlocal asleep
         admitted = await ears.admit(heard)
-        if admitted is not None:
+        if admitted is None:
+            asleep += 1
+        else:
             hearings.append(Hearing(admitted, intents, bus, paced=realtime))
 
     source = ears.tap(WavFileSource(path, frame_ms=config.vad.frame_ms, realtime=realtime))
@@ -385,4 +390,7 @@ async def listen_file(
             log.warning("no answer to %r: %s", hearing.heard.text, result)
         else:
             records.append(result)
-    return records, dict(front.stats.dropped)
+    dropped = dict(front.stats.dropped)
+    if asleep:
+        dropped["asleep"] = asleep
+    return records, dropped
