@@ -270,7 +270,7 @@ def test_a_missing_aplay_is_one_warning_naming_speech_and_motion_audio(tmp_path:
     empty.mkdir()
     daemon = start_daemon(
         tmp_path,
-        config='[speech]\nengine = "pyttsx3"\noutput = "player"\n[audio]\nplayer = "aplay"\n',
+        config='[speech]\nengine = "pyttsx3"\noutput = "player"\n[audio]\nplayer = "aplay"\n[web]\nenabled = false\n',
         env={"PATH": str(empty)},  # a host without alsa-utils
     )
     try:
