@@ -35,7 +35,7 @@ from pydantic import (
 )
 
 from babi.errors import ConfigError
-from babi.paths import default_socket_path
+from babi.paths import default_socket_path, find_socket
 from babi.transport.ble.config import APPLE_UUID, CONFIG_SECTION, MAC_ADDRESS, MODULES, BleModule, normalize_uuid
 
 S = TypeVar("S", bound="Section")
@@ -46,6 +46,8 @@ Strings = Annotated[tuple[StrictStr, ...], Field(strict=False)]
 Seconds = Annotated[float, Field(gt=0, le=86_400, allow_inf_nan=False)]
 """A positive, finite duration (at most a day)."""
 
+
+MAX_CONFIG_BYTES = 4 * 1024 * 1024
 
 _BINDING: contextvars.ContextVar[bool] = contextvars.ContextVar("babi_config_binding", default=False)
 
@@ -102,8 +104,13 @@ class DaemonConfig(Section):
     max_pending: Annotated[int, Field(gt=0, le=10_000)] = 64
     """Utterances waiting to be handled; beyond this a request is refused as busy."""
     request_timeout_s: Annotated[float, Field(gt=0, le=3600, allow_inf_nan=False)] = 30.0
-    plugin_dirs: Strings = ("plugins",)
-    """Directories of plugin modules (relative to the config file's directory)."""
+    max_connections: Annotated[int, Field(gt=0, le=1024)] = 32
+    """Control-socket connections served at once; more are answered busy and closed."""
+    idle_timeout_s: Annotated[float, Field(gt=0, le=3600, allow_inf_nan=False)] = 30.0
+    """A connection that sends no complete request for this long is closed."""
+    plugin_dirs: Strings = ()
+    """Directories of plugin modules, relative to the config file's directory; only these
+    (and entry points) are imported, never a plugins/ directory of the current directory."""
     disabled_plugins: Strings = ()
     log_level: Literal["debug", "info", "warning", "error"] = "info"
 
@@ -298,6 +305,8 @@ class ChatConfig(Section):
     max_tokens: Annotated[int, Field(gt=0, le=100_000)] = 120
     """Answer length cap sent to the server."""
     temperature: Annotated[float, Field(ge=0, le=2, allow_inf_nan=False)] = 0.7
+    max_reply_kb: Annotated[int, Field(gt=0, le=16_384)] = 256
+    """A server's answer longer than this is not read further (and the built-in answers)."""
     retry_s: Annotated[float, Field(ge=0, le=86_400, allow_inf_nan=False)] = 15.0
     """After a failure, the built-in answers at once for this long before the backend is
     tried again (so a dead or slow server does not make every answer slow)."""
@@ -823,9 +832,14 @@ def load_config(path: str | Path | None = None, *, overrides: Mapping[str, Any] 
         return _bind(dict(overrides or {}), source="<defaults>", base_dir=Path.cwd(), locator=None)
     path = Path(path)
     try:
-        raw = path.read_bytes()
+        with path.open("rb") as file:
+            raw = file.read(MAX_CONFIG_BYTES + 1)
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read config: {exc.strerror or exc}") from None
+    if len(raw) > MAX_CONFIG_BYTES:
+        raise ConfigError(f"{path}: over {MAX_CONFIG_BYTES // 1024 // 1024} MiB; not a config file")
+    if raw.startswith((b"\xff\xfe", b"\xfe\xff")):
+        raise ConfigError(f"{path}: the file is UTF-16 text (it starts with a byte order mark); save it as UTF-8")
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -845,6 +859,13 @@ def parse_config(
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{source}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(f"{source}: not a babi config: arrays or tables nested too deeply") from None
+    except ValueError:  # an integer of more digits than Python converts
+        long = re.search(r"\d{1000,}", text)
+        where = f"{source}:{text.count(chr(10), 0, long.start()) + 1}" if long else source
+        digits = f"{len(long.group())} digits" if long else "too many digits"
+        raise ConfigError(f"{where}: not a babi config: a number with {digits}") from None
     if overrides:
         data = _merge(data, overrides)
     return _bind(data, source=source, base_dir=base_dir or Path.cwd(), locator=_Locator(text, source))
@@ -1047,12 +1068,13 @@ def state_dir(config: Config, env: Mapping[str, str] | None = None) -> Path:
     return resolve_state_dir(config.daemon.state_dir, config.base_dir, env)
 
 
-def socket_path(config: Config | None, override: str | None = None) -> Path:
-    """--socket beats $BABI_SOCKET beats daemon.socket beats the runtime-dir default."""
+def socket_path(config: Config | None, override: str | None = None, *, client: bool = False) -> Path:
+    """--socket beats $BABI_SOCKET beats daemon.socket beats the runtime-dir default; a
+    `client` also finds the system service's socket (`babi.paths.find_socket`)."""
     if override:
         return Path(override)
     if os.environ.get("BABI_SOCKET"):
         return Path(os.environ["BABI_SOCKET"])
     if config is not None and config.daemon.socket:
         return config.resolve(config.daemon.socket)
-    return default_socket_path()
+    return find_socket() if client else default_socket_path()

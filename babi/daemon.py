@@ -9,11 +9,13 @@ fatal error - the motors are stopped, speech is cut and the socket file is remov
 from __future__ import annotations
 
 import asyncio
+import contextlib
+import grp
 import logging
 import os
 import signal
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -24,7 +26,7 @@ from babi.body import Body, backoff, scheduler_config
 from babi.chat.backend import ChatBackend
 from babi.chat.registry import create_backend
 from babi.config import Config, socket_path, state_dir
-from babi.control import ControlServer, Handler, require_str
+from babi.control import ControlError, ControlServer, Handler, optional_bool, optional_str, require_str
 from babi.errors import BabiError, ConfigError
 from babi.events import EventBus
 from babi.intents import DEFAULT_COMMANDS, command_phrases, commands_from_config, merge_commands
@@ -36,7 +38,7 @@ from babi.pipeline.announce import Announcer, BodyPosture, SkillHost
 from babi.pipeline.followup import FollowUps
 from babi.plugins import PluginManager
 from babi.speech.engines import create_player, create_speaker, start_speaker
-from babi.speech.player import AudioPlayer
+from babi.speech.player import AudioPlayer, report_missing_players
 from babi.speech.speaker import Speaker
 from babi.tasks import TaskSupervisor
 from babi.transport import Transport
@@ -47,6 +49,15 @@ if TYPE_CHECKING:
     from babi.web.server import WebServer
 
 log = logging.getLogger(__name__)
+
+TERMINATING_SIGNALS: tuple[signal.Signals, ...] = tuple(
+    getattr(signal, name)
+    for name in ("SIGTERM", "SIGINT", "SIGHUP", "SIGQUIT", "SIGUSR1", "SIGUSR2", "SIGXCPU", "SIGXFSZ", "SIGPWR")
+    if hasattr(signal, name)
+)
+"""Signals sent to end a process (by a user, a terminal, systemd, a resource limit) that it
+can catch. Timer and I/O signals (SIGALRM, SIGVTALRM, SIGPROF, SIGIO) are left to whatever
+runtime uses them: the GHC runtime of a date-parsing plugin ticks with SIGVTALRM."""
 
 
 class Daemon:
@@ -74,7 +85,8 @@ class Daemon:
         self.skill_tasks = TaskSupervisor()
         """Tasks skills spawn (`SkillHost.spawn`): logged when they fail, never fatal."""
         self.exit_code = 0
-        """Non-zero when a long-lived task died: `babi run` exits with it."""
+        """What `babi run` exits with: 1 when a long-lived task died, 128 + N after signal N."""
+        self.signal: signal.Signals | None = None
         self._closers: list[Callable[[], Any]] = []
         self.started_at = time.time()
         self.body: Body | None = None
@@ -103,24 +115,36 @@ class Daemon:
 
     async def _start(self) -> None:
         config = self.config
-        self.plugins.load_all(
-            [config.resolve(d) for d in config.daemon.plugin_dirs],
-            settings=config.plugins,
-            disabled=config.daemon.disabled_plugins,
+        # The socket first: a second daemon must stop here, before it opens the body.
+        self.control = ControlServer(
+            self.socket_path,
+            self.handlers(),
+            group=self._socket_group(),
+            max_connections=config.daemon.max_connections,
+            idle_timeout_s=config.daemon.idle_timeout_s,
+            spawn=self.tasks.spawn_owned,
         )
+        await self.control.claim()
+        self.plugins.load_all(self._plugin_dirs(), settings=config.plugins, disabled=config.daemon.disabled_plugins)
         motions = self._motions()
         if config.face.enabled:
             self.face = FaceStage(config.face, self.bus)
-            self.face.load(motions)
+            with self._blame("face.neutral"):
+                self.face.load(motions)
         self.matcher = matcher = self._matcher(motions)
+        with self._blame("chat.backend"):
+            chat_backend = self._chat_backend()
         speaker = self._speaker_override or await start_speaker(create_speaker(config.speech))
         self._closers.append(speaker.stop)
-        transport = self._transport_override or self._make_transport()
+        with self._blame("emulator.log" if config.transport.kind == "emulator" else "transport.kind"):
+            transport = self._transport_override or self._make_transport()
+        player = self._player_override or create_player(config.audio)
+        report_missing_players([getattr(speaker, "player", None), player])
         self.body = Body(
             transport,
             motions,
             self.bus,
-            player=self._player_override or create_player(config.audio),
+            player=player,
             scheduler_config=scheduler_config(config),
             backoff=backoff(config),
             spawn=self.tasks.spawn_owned,
@@ -131,7 +155,7 @@ class Daemon:
         self._closers.append(self.speech.interrupt)
         replier = Replier(self.speech, self.bus)
         chat = ChatStage(
-            self._chat_backend(),
+            chat_backend,
             replier,
             self.body,
             skills=self.plugins.registry.skills,
@@ -177,7 +201,6 @@ class Daemon:
             )
             self.tasks.spawn(self.voice.run(), "voice")
 
-        self.control = ControlServer(self.socket_path, self.handlers(), group=config.daemon.socket_group)
         await self.control.start()
         if config.mqtt.enabled:
             self._start_mqtt(matcher)
@@ -261,13 +284,40 @@ class Daemon:
         self._closers.append(self.mqtt.stop)
         self.tasks.spawn(self.mqtt.run(), "mqtt")
 
+    def _plugin_dirs(self) -> list[Path]:
+        """The config's plugin directories (relative to the config file); each must exist."""
+        dirs = []
+        for name in self.config.daemon.plugin_dirs:
+            path = self.config.resolve(name)
+            if not path.is_dir():
+                raise self.config.error("daemon.plugin_dirs", f"{name!r} is not a directory ({path})")
+            dirs.append(path)
+        return dirs
+
     def _motions(self) -> MotionLibrary:
         """Built-in motions < plugins' < config's files (< designed emotions, added by the face)."""
         motions = MotionLibrary.builtin()
         self.plugins.add_motions_to(motions)
-        for path in self.config.motion.files:
-            motions.load_file(self.config.resolve(path))
+        for name in self.config.motion.files:
+            path = self.config.resolve(name)
+            if not path.is_file():
+                raise self.config.error("motion.files", f"{name!r} is not a file ({path})")
+            with self._blame("motion.files"):
+                motions.load_file(path)
         return motions
+
+    @contextlib.contextmanager
+    def _blame(self, key: str) -> Iterator[None]:
+        """An error building a part from config, as a `ConfigError` that names `key` with file
+        and line (unless it names a key already)."""
+        try:
+            yield
+        except ConfigError as exc:
+            if exc.key is not None and str(exc).startswith(f"{self.config.source}:"):
+                raise
+            raise self.config.error(exc.key or key, str(exc)) from None
+        except BabiError as exc:
+            raise self.config.error(key, str(exc)) from None
 
     def _matcher(self, motions: MotionLibrary) -> MultilingualMatcher:
         """Built-in < plugins' < config's commands, each checked to play a motion that exists
@@ -314,25 +364,70 @@ class Daemon:
         self._closers.clear()
 
     async def run(self) -> None:
-        """Start, serve until SIGTERM/SIGINT (or `request_shutdown`), then close."""
+        """Start, serve until a terminating signal (or `request_shutdown`), then close.
+
+        Every signal that would end the process and can be caught (`TERMINATING_SIGNALS`:
+        closing the terminal sends SIGHUP, Ctrl-\\ SIGQUIT) ends it the same way, with the
+        motors stopped, speech cut and the socket removed; the handlers stay in place until
+        the close is done, so a second signal cannot cut it short. The exit code is then
+        128 + the signal's number, as a shell reports a process that a signal ended."""
         loop = asyncio.get_running_loop()
         shutdown = asyncio.Event()
         self._shutdown = shutdown
-        for sig in (signal.SIGTERM, signal.SIGINT):
-            loop.add_signal_handler(sig, shutdown.set)
+        previous = self._catch_signals(loop)
         try:
             await self.start()
+            # Again: a runtime that a plugin started may have taken them over (the GHC runtime
+            # behind Duckling installs its own SIGINT and SIGQUIT handlers when it starts).
+            self._catch_signals(loop)
             await shutdown.wait()
-            log.info("shutting down")
+            if self.signal is None:
+                log.info("shutting down")
         finally:
-            for sig in (signal.SIGTERM, signal.SIGINT):
-                loop.remove_signal_handler(sig)
-            await self.close()
+            try:
+                await self.close()
+            finally:
+                for sig, handler in previous.items():
+                    signal.signal(sig, handler)
+
+    def _catch_signals(self, loop: asyncio.AbstractEventLoop) -> dict[signal.Signals, Any]:
+        """Plain `signal.signal` handlers that hand the signal to the loop, not asyncio's
+        `add_signal_handler`: that one passes signals through the loop's self-pipe, and when a
+        flood of thread wake-ups has filled the pipe the signal byte is dropped and SIGTERM is
+        lost (seen with a capture device that delivers faster than real time). A Python
+        handler runs whatever the pipe holds; the callback it queues is run by the loop."""
+
+        def handler(signum: int, frame: object) -> None:
+            loop.call_soon_threadsafe(self._on_signal, signal.Signals(signum))
+
+        return {sig: signal.signal(sig, handler) for sig in TERMINATING_SIGNALS}
 
     def request_shutdown(self) -> None:
         shutdown = getattr(self, "_shutdown", None)
         if shutdown is not None:
             shutdown.set()
+
+    def _on_signal(self, sig: signal.Signals) -> None:
+        name = signal.Signals(sig).name
+        if self.signal is not None:
+            log.warning("%s: already shutting down (after %s)", name, signal.Signals(self.signal).name)
+            return
+        self.signal = sig
+        log.info("%s: shutting down", name)
+        if self.exit_code == 0:
+            self.exit_code = 128 + int(sig)
+        self.request_shutdown()
+
+    def _socket_group(self) -> str:
+        group = self.config.daemon.socket_group
+        if group:
+            try:
+                grp.getgrnam(group)
+            except KeyError:
+                raise self.config.error(
+                    "daemon.socket_group", f"there is no group {group!r} on this host (see /etc/group)"
+                ) from None
+        return group
 
     def _task_failed(self, name: str, exc: BaseException) -> None:
         log.critical("shutting down after %s died, so that systemd can restart babi", name)
@@ -362,14 +457,20 @@ class Daemon:
             )
             return ble
         from babi.transport.emulator import EmulatorTransport
-        from firmware_emulator.emulator import Emulator
+        from firmware_emulator.emulator import TRAIL_HZ, Emulator
         from firmware_emulator.framelog import FrameLog
 
         log_path = self._emulator_log or (config.resolve(config.emulator.log) if config.emulator.log else None)
         frame_log = FrameLog(log_path) if log_path else None
         if frame_log is not None:
             self._closers.insert(0, _sync_closer(frame_log.close))
-        return EmulatorTransport(Emulator(watchdog_s=config.emulator.watchdog_s, log=frame_log))
+        # The daemon's body keeps a minute of trajectory (a status page's trail) and its last
+        # thousand frames, not hours of them: the frame log is the full record.
+        return EmulatorTransport(
+            Emulator(
+                watchdog_s=config.emulator.watchdog_s, log=frame_log, trail_max=int(60 * TRAIL_HZ), frames_max=1000
+            )
+        )
 
     def _web_server(self, transport: Transport, matcher: MultilingualMatcher) -> WebServer:
         from babi.web.access import token_path
@@ -406,21 +507,28 @@ class Daemon:
         return self.speech is not None and self.speech.speaking is not None
 
     async def _on_listen(self, request: dict[str, Any]) -> dict[str, Any]:
+        """Hear a WAV file on the daemon's host. The path is checked first, on a thread: a bad
+        one neither loads the speech model nor stalls the loop."""
+        from babi.voice.capture.wav import probe_wav
         from babi.voice.input import listen_file
 
         assert self.intents is not None
         path = Path(require_str(request, "path", max_len=4096))
-        records = await listen_file(
+        if not path.is_absolute():
+            raise ControlError(f"'path' must be absolute (the daemon's working directory is not yours): {path}")
+        realtime = optional_bool(request, "realtime", True)
+        await asyncio.to_thread(probe_wav, path)
+        records, dropped = await listen_file(
             path,
             self.config.voice,
             self.intents,
             self.bus,
             commands=self.matcher,
-            realtime=bool(request.get("realtime", True)),
+            realtime=realtime,
             is_speaking=self._is_speaking,
             ears=self.ears,
         )
-        return {"utterances": records}
+        return {"utterances": records, "dropped": dropped}
 
     def _skill_status(self) -> dict[str, Any]:
         found = {}
@@ -435,7 +543,7 @@ class Daemon:
     async def _on_say(self, request: dict[str, Any]) -> dict[str, Any]:
         assert self.intents is not None
         text = require_str(request, "text")
-        utterance = self.intents.submit(text, source=str(request.get("source", "socket")))
+        utterance = self.intents.submit(text, source=optional_str(request, "source", "socket", max_len=64))
         try:
             async with asyncio.timeout(self.config.daemon.request_timeout_s):
                 reply = await asyncio.shield(utterance.reply)

@@ -60,12 +60,12 @@ def _seconds(text: str) -> float:
 def _socket(args: argparse.Namespace) -> Path:
     """The socket to talk to; the config file is read only when one is given (it is slow to load)."""
     if args.socket or not args.config:
-        from babi.paths import default_socket_path
+        from babi.paths import find_socket
 
-        return Path(args.socket) if args.socket else default_socket_path()
+        return Path(args.socket) if args.socket else find_socket()
     from babi.config import load_config, socket_path
 
-    return socket_path(load_config(args.config), args.socket)
+    return socket_path(load_config(args.config), args.socket, client=True)
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -101,6 +101,8 @@ def _say(args: argparse.Namespace) -> int:
             return 1
     else:
         print(reply.get("reply") or f"({reply.get('command') or 'no answer'})")
+    if reply.get("speech_dropped"):
+        print("babi: (not spoken: BaBi's speech queue was full)", file=sys.stderr)
     return 0
 
 
@@ -132,7 +134,8 @@ def _status(args: argparse.Namespace) -> int:
     else:
         print(f"web:    {web.get('state', 'off')}{' - ' + web['error'] if web.get('error') else ''}")
     voice = reply.get("voice") or {}
-    print(f"voice:  {voice.get('input', 'none')}{' - ' + voice['error'] if voice.get('error') else ''}")
+    retry = f" (text only; next try in {voice['retry_in_s']:.0f} s)" if voice.get("retry_in_s") is not None else ""
+    print(f"voice:  {voice.get('input', 'none')}{' - ' + voice['error'] if voice.get('error') else ''}{retry}")
     for plugin in reply["plugins"]:
         mark = "ok" if plugin["loaded"] else f"FAILED: {plugin['error']}"
         print(f"plugin: {plugin['name']} ({mark})")

@@ -183,13 +183,21 @@ def _through_daemon(args: argparse.Namespace) -> int:
         raise BabiError(f"{path} is not a WAV file: {exc}") from None
     reply = asyncio.run(
         request(
-            socket_path(load_config(None), args.socket),
+            socket_path(load_config(None), args.socket, client=True),
             {"type": "listen", "path": str(path), "realtime": not args.fast},
             timeout=seconds * 1.5 + 30,
         )
     )
     if not reply.get("ok"):
         raise BabiError(str(reply.get("error")))
+    dropped = reply.get("dropped") or {}
+    if dropped:
+        print(f"babi: dropped {_dropped(dropped)}", file=sys.stderr)
+    if not reply["utterances"] and set(dropped) != {"asleep"}:
+        # Nothing heard is a failure, except when the wake word gate did as configured.
+        raise BabiError(
+            f"nothing was heard in {path}" + (f": {_dropped(dropped)}" if dropped else " (no speech found)")
+        )
     for item in reply["utterances"]:
         if args.json:
             print(json.dumps(item, ensure_ascii=False), flush=True)
@@ -203,3 +211,17 @@ def _through_daemon(args: argparse.Namespace) -> int:
                 f"{'  motion ' + extra['motion'] if extra.get('motion') else ''}{'  ' + when if when else ''}"
             )
     return 0
+
+
+DROP_REASONS = {
+    "while_speaking": "heard while BaBi was speaking (voice.half_duplex lets only stop words through then)",
+    "asleep": "heard while BaBi was asleep (no wake word before it: voice.wake)",
+    "too_short": "too short for speech (voice.vad.min_speech_ms)",
+    "empty": "with no words recognized",
+}
+
+
+def _dropped(dropped: dict[str, int]) -> str:
+    return "; ".join(
+        f"{count} utterance{'s' if count != 1 else ''} {DROP_REASONS.get(why, why)}" for why, count in dropped.items()
+    )
