@@ -37,7 +37,7 @@ def _demo(args: argparse.Namespace) -> int:
         print(f"$ babi run --socket {socket}", flush=True)
         daemon = subprocess.Popen(command, stderr=subprocess.PIPE, text=True, env=os.environ.copy())
         try:
-            return asyncio.run(_talk(socket, args.utterances, daemon))
+            code = asyncio.run(_talk(socket, args.utterances, daemon))
         finally:
             daemon.send_signal(signal.SIGTERM)
             try:
@@ -48,7 +48,12 @@ def _demo(args: argparse.Namespace) -> int:
             for line in (err or "").splitlines():
                 if "speech off" in line or "ERROR" in line or "CRITICAL" in line:
                     print(f"  daemon: {line}", file=sys.stderr)
-            print(f"daemon stopped (exit {daemon.returncode})")
+        # The daemon answers SIGTERM with 128 + 15, as a service should: that is our own stop.
+        if daemon.returncode in (0, 128 + signal.SIGTERM):
+            print("daemon stopped")
+            return code
+        print(f"daemon stopped with exit {daemon.returncode}", file=sys.stderr)
+        return code or 1
 
 
 async def _talk(socket: Path, utterances: list[str], daemon: subprocess.Popen[str]) -> int:
@@ -56,7 +61,7 @@ async def _talk(socket: Path, utterances: list[str], daemon: subprocess.Popen[st
     while True:
         if daemon.poll() is not None:
             raise BabiError(
-                f"the daemon exited with {daemon.returncode}: {daemon.stderr.read() if daemon.stderr else ''}"
+                f"the daemon exited with {daemon.returncode}: {(daemon.stderr.read() if daemon.stderr else '').strip()}"
             )
         if socket.exists():
             status = await request(socket, {"type": "status"}, timeout=5)
