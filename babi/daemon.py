@@ -362,6 +362,7 @@ class Daemon:
             except Exception:
                 log.exception("error while shutting down %s", closer)
         self._closers.clear()
+        log.info("babi stopped")
 
     async def run(self) -> None:
         """Start, serve until a terminating signal (or `request_shutdown`), then close.

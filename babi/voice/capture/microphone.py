@@ -97,7 +97,8 @@ class MicrophoneSource:
         except (ValueError, sd.PortAudioError) as exc:
             found = input_devices(sd)
             listing = "; ".join(found) if found else "none (no sound card or capture device)"
-            raise AudioError(f"no input device {self.device!r}: {exc}. Input devices: {listing}") from None
+            wanted = "(the system default)" if self.device is None else repr(self.device)
+            raise AudioError(f"no input device {wanted}: {exc}. Input devices: {listing}") from None
         try:
             sd.check_input_settings(self.device, channels=1, dtype="int16", samplerate=SAMPLE_RATE)
             return SAMPLE_RATE
