@@ -362,7 +362,6 @@ class Daemon:
             except Exception:
                 log.exception("error while shutting down %s", closer)
         self._closers.clear()
-        log.info("babi stopped")
 
     async def run(self) -> None:
         """Start, serve until a terminating signal (or `request_shutdown`), then close.
@@ -376,8 +375,10 @@ class Daemon:
         shutdown = asyncio.Event()
         self._shutdown = shutdown
         previous = self._catch_signals(loop)
+        started = False
         try:
             await self.start()
+            started = True
             # Again: a runtime that a plugin started may have taken them over (the GHC runtime
             # behind Duckling installs its own SIGINT and SIGQUIT handlers when it starts).
             self._catch_signals(loop)
@@ -387,6 +388,8 @@ class Daemon:
         finally:
             try:
                 await self.close()
+                if started:
+                    log.info("babi stopped")
             finally:
                 for sig, handler in previous.items():
                     signal.signal(sig, handler)
