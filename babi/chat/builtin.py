@@ -15,6 +15,7 @@ from datetime import datetime
 
 from babi.chat.backend import Turn
 from babi.intents import normalize_text
+from babi.secretary.speech import DAYS_EN, DAYS_ZH, MONTHS_EN
 
 __all__ = [
     "JOKES",
@@ -46,36 +47,19 @@ JOKES_ZH: tuple[str, ...] = (
     "为什么我跳舞的时候转圈?因为我的轮子最喜欢掌声了!",
 )
 
-_MONTHS = (
-    "January",
-    "February",
-    "March",
-    "April",
-    "May",
-    "June",
-    "July",
-    "August",
-    "September",
-    "October",
-    "November",
-    "December",
-)
-_DAYS = ("Monday", "Tuesday", "Wednesday", "Thursday", "Friday", "Saturday", "Sunday")
-_DAYS_ZH = "一二三四五六日"
-
 
 def _fields(now: datetime) -> dict[str, object]:
     hour12 = now.hour % 12 or 12
     return {
         "time": f"{hour12}:{now.minute:02d} {'AM' if now.hour < 12 else 'PM'}",
-        "weekday": _DAYS[now.weekday()],
-        "month": _MONTHS[now.month - 1],
+        "weekday": DAYS_EN[now.weekday()],
+        "month": MONTHS_EN[now.month - 1],
         "day": now.day,
         "year": now.year,
         "hour24": now.hour,
         "minute": now.minute,
         "month_num": now.month,
-        "weekday_zh": _DAYS_ZH[now.weekday()],
+        "weekday_zh": DAYS_ZH[now.weekday()],
     }
 
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from datetime import datetime, timedelta
 
-_DAYS_EN = ("Monday", "Tuesday", "Wednesday", "Thursday", "Friday", "Saturday", "Sunday")
-_MONTHS_EN = (
+DAYS_EN = ("Monday", "Tuesday", "Wednesday", "Thursday", "Friday", "Saturday", "Sunday")
+MONTHS_EN = (
     "January",
     "February",
     "March",
@@ -19,7 +19,7 @@ _MONTHS_EN = (
     "November",
     "December",
 )
-_DAYS_ZH = "一二三四五六日"
+DAYS_ZH = "一二三四五六日"
 
 
 def clock(moment: datetime, language: str) -> str:
@@ -54,7 +54,7 @@ def day(moment: datetime, now: datetime, language: str) -> str:
             return "明天"
         if delta == -1:
             return "昨天"
-        return f"{moment.month}月{moment.day}日星期{_DAYS_ZH[moment.weekday()]}"
+        return f"{moment.month}月{moment.day}日星期{DAYS_ZH[moment.weekday()]}"
     if delta == 0:
         return "today"
     if delta == 1:
@@ -62,8 +62,8 @@ def day(moment: datetime, now: datetime, language: str) -> str:
     if delta == -1:
         return "yesterday"
     if 1 < delta < 7:
-        return f"on {_DAYS_EN[moment.weekday()]}"
-    return f"on {_DAYS_EN[moment.weekday()]}, {_MONTHS_EN[moment.month - 1]} {moment.day}"
+        return f"on {DAYS_EN[moment.weekday()]}"
+    return f"on {DAYS_EN[moment.weekday()]}, {MONTHS_EN[moment.month - 1]} {moment.day}"
 
 
 def when(moment: datetime, now: datetime, language: str) -> str:

@@ -45,6 +45,18 @@ def wav_duration(path: str | Path) -> float:
         raise SpeechError(f"cannot read WAV file {path}: {exc}") from None
 
 
+async def play_wav(player: AudioPlayer, path: str | Path, *, keep_time: bool) -> None:
+    """Play `path`, and with `keep_time` last as long as its audio even when the player
+    returned at once (no sound card): the face and turn-taking go by the utterance's
+    real length."""
+    loop = asyncio.get_running_loop()
+    started = loop.time()
+    await player.play(path)
+    rest = wav_duration(path) - (loop.time() - started)
+    if keep_time and rest > 0.02:
+        await asyncio.sleep(rest)
+
+
 class NullPlayer:
     """Plays nothing, at once (config ``audio.player = "null"``)."""
 

@@ -36,7 +36,7 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 from babi.errors import SpeechError
-from babi.speech.player import AudioPlayer, wav_duration
+from babi.speech.player import AudioPlayer, play_wav
 from babi.speech.speaker import SpeakerBase, SpeechEventCallback, estimate_duration
 
 log = logging.getLogger(__name__)
@@ -145,14 +145,7 @@ class Pyttsx3Speaker(SpeakerBase):
             raise SpeechError(self._broken) from None
         if path is not None and self.player is not None:
             try:
-                loop = asyncio.get_running_loop()
-                started = loop.time()
-                await self.player.play(path)
-                # A player that could not play (no sound card) returns at once; keep the
-                # utterance's real length so the face and turn-taking still behave.
-                rest = wav_duration(path) - (loop.time() - started)
-                if self.keep_time and rest > 0.02:
-                    await asyncio.sleep(rest)
+                await play_wav(self.player, path, keep_time=self.keep_time)
             finally:
                 path.unlink(missing_ok=True)
 

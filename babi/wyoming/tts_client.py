@@ -22,7 +22,7 @@ from wyoming.error import Error
 from wyoming.tts import Synthesize, SynthesizeVoice
 
 from babi.errors import ServiceError, SpeechError
-from babi.speech.player import AudioPlayer, wav_duration
+from babi.speech.player import AudioPlayer, play_wav
 from babi.speech.speaker import SpeakerBase, SpeechEventCallback
 from babi.wyoming.asr_client import _client, describe
 
@@ -117,12 +117,7 @@ class WyomingSpeaker(SpeakerBase):
         path = Path(self._tmp.name) / f"utterance-{self._count:05d}.wav"
         path.write_bytes(data)
         try:
-            loop = asyncio.get_running_loop()
-            started = loop.time()
-            await self.player.play(path)
-            rest = wav_duration(path) - (loop.time() - started)
-            if self.keep_time and rest > 0.02:
-                await asyncio.sleep(rest)
+            await play_wav(self.player, path, keep_time=self.keep_time)
         finally:
             path.unlink(missing_ok=True)
 
