@@ -32,7 +32,7 @@ __all__ = ["KINDS", "SCHEMA_VERSION", "Agenda", "AgendaError", "AsyncAgenda", "I
 Kind = Literal["reminder", "timer", "alarm", "event"]
 KINDS: tuple[str, ...] = ("reminder", "timer", "alarm", "event")
 STATES = ("pending", "done", "cancelled")
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 FILENAME = "agenda.sqlite3"
 
 _SCHEMA = [
@@ -52,7 +52,36 @@ _SCHEMA = [
     CREATE INDEX items_pending_due ON items (state, due);
     CREATE INDEX items_due ON items (due);
     """,
+    # version 2: a trigram index of the texts, so "cancel the reminder to call mom" finds
+    # its items without reading every pending one (substring match, as instr does).
+    """
+    CREATE VIRTUAL TABLE items_text USING fts5(text, content='items', content_rowid='id', tokenize='trigram');
+    INSERT INTO items_text (items_text) VALUES ('rebuild');
+    CREATE TRIGGER items_text_insert AFTER INSERT ON items BEGIN
+        INSERT INTO items_text (rowid, text) VALUES (new.id, new.text);
+    END;
+    CREATE TRIGGER items_text_delete AFTER DELETE ON items BEGIN
+        INSERT INTO items_text (items_text, rowid, text) VALUES ('delete', old.id, old.text);
+    END;
+    CREATE TRIGGER items_text_update AFTER UPDATE OF text ON items BEGIN
+        INSERT INTO items_text (items_text, rowid, text) VALUES ('delete', old.id, old.text);
+        INSERT INTO items_text (rowid, text) VALUES (new.id, new.text);
+    END;
+    """,
 ]
+_TRIGRAM = 3
+"""The trigram index finds words of three characters or more; shorter ones are checked row by row."""
+
+
+def _statements(script: str) -> Iterator[str]:
+    """The statements of `script` one by one (a trigger's body holds semicolons of its own)."""
+    statement = ""
+    for part in script.split(";"):
+        statement += part + ";"
+        if sqlite3.complete_statement(statement):
+            if statement.strip(" \n;"):
+                yield statement.strip()
+            statement = ""
 
 
 class AgendaError(BabiError):
@@ -146,7 +175,7 @@ class Agenda:
             return
         with self._transaction() as db:
             for step in _SCHEMA[version:]:
-                for statement in filter(str.strip, step.split(";")):
+                for statement in _statements(step):
                     db.execute(statement)
             db.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
 
@@ -213,8 +242,16 @@ class Agenda:
 
     def find(self, *, kind: str | None = None, words: tuple[str, ...] = (), limit: int = 1000) -> list[Item]:
         """Pending items of `kind` whose text holds every one of `words` (case-folded)."""
-        query = "SELECT * FROM items WHERE state = 'pending'"
+        indexed = [w for w in words if len(w) >= _TRIGRAM]
         params: list[Any] = []
+        if indexed:
+            query = (
+                "SELECT * FROM items WHERE id IN (SELECT rowid FROM items_text WHERE items_text MATCH ?) "
+                "AND state = 'pending'"
+            )
+            params.append(" AND ".join('"' + w.replace('"', '""') + '"' for w in indexed))
+        else:
+            query = "SELECT * FROM items WHERE state = 'pending'"
         if kind is not None:
             query += " AND kind = ?"
             params.append(kind)

@@ -9,11 +9,14 @@ import sqlite3
 import subprocess
 import sys
 import time
+import uuid
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
-from babi.secretary.store import SCHEMA_VERSION, Agenda, AgendaError, AsyncAgenda
+from babi.secretary.store import _SCHEMA, SCHEMA_VERSION, Agenda, AgendaError, AsyncAgenda, _statements
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -125,3 +128,39 @@ def test_100_kills_during_writes_lose_no_acknowledged_item(tmp_path: Path) -> No
         stored = {item.id for item in agenda.all(limit=10**7)}
     assert len(acknowledged) > 100
     assert acknowledged <= stored, f"lost: {sorted(acknowledged - stored)[:10]}"
+
+
+def test_a_version_1_agenda_is_migrated_with_its_items_found_by_text(tmp_path: Path) -> None:
+    path = tmp_path / "v1.sqlite3"
+    db = sqlite3.connect(path)
+    for statement in _statements(_SCHEMA[0]):
+        db.execute(statement)
+    db.execute(
+        "INSERT INTO items (kind, text, due, created) VALUES ('reminder', 'call Mom about the party', 100, 1),"
+        " ('timer', 'tea', 200, 1)"
+    )
+    db.execute("PRAGMA user_version = 1")
+    db.commit()
+    db.close()
+    with Agenda(path) as agenda:
+        assert agenda.schema_version == SCHEMA_VERSION
+        assert [i.text for i in agenda.find(words=("mom", "party"))] == ["call Mom about the party"]
+        assert [i.text for i in agenda.find(kind="timer", words=("tea",))] == ["tea"]
+        added = agenda.add("reminder", "water the plants", 300)
+        assert agenda.find(words=("plants",)) == [added]
+        agenda.cancel(added.id)
+        assert agenda.find(words=("plants",)) == []
+
+
+_TEXT = st.text(alphabet="abcABC mo提醒妈", max_size=12)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(texts=st.lists(_TEXT.filter(str.strip), min_size=1, max_size=8), words=st.lists(_TEXT, max_size=3))
+def test_find_by_the_index_equals_a_scan_of_every_text(tmp_path: Path, texts: list[str], words: list[str]) -> None:
+    path = tmp_path / f"a-{uuid.uuid4().hex}.sqlite3"
+    with Agenda(path) as agenda:
+        items = [agenda.add("reminder", text, i) for i, text in enumerate(texts)]
+        wanted = tuple(w.strip().casefold() for w in words if w.strip())
+        scanned = [i for i in items if all(w in i.text.lower() for w in wanted)]
+        assert agenda.find(words=wanted) == scanned
