@@ -12,7 +12,8 @@ is the rounded integer design (thesis 5.3), so estimates and distances use the r
 
 Every action is appended to a JSON-lines log with its time, with enough detail (seed, the
 population after each step) that `DesignSession.replay(log)` re-runs the session and checks
-that every step came out the same.
+that every step came out the same. Steps the automatic non-IEC search takes
+(`babi.design.autosearch`) are logged like the person's with ``"by": "search"``.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from babi.errors import DesignError
 Side = Literal["parent", "child"]
 SIDES: tuple[Side, ...] = ("parent", "child")
 Reason = Literal["user", "score", "estimate", "kept"]
+Actor = Literal["user", "search"]
 LOG_SCHEMA = "babi.design.session"
 LOG_VERSION = 1
 
@@ -182,14 +184,14 @@ class DesignSession:
 
     # --- the operations ----------------------------------------------------------------
 
-    def evolve(self) -> list[Candidate]:
+    def evolve(self, *, by: Actor = "user") -> list[Candidate]:
         """[Evolving]: a child for every parent (DE/rand/1/bin); replaces unselected children."""
         self.children = make_children(self.rng, self.parents, self.bounds, self.config)
         self.child_scores = [None] * self.size
-        self._log("evolve", generation=self.generation, children=self.children.tolist())
+        self._log("evolve", by=by, generation=self.generation, children=self.children.tolist())
         return [self.candidate((i, "child")) for i in range(self.size)]
 
-    def select(self, picks: Mapping[int, str] | None = None) -> list[PairDecision]:
+    def select(self, picks: Mapping[int, str] | None = None, *, by: Actor = "user") -> list[PairDecision]:
         """[Selection]: keep one of each pair; the kept one becomes the parent."""
         if self.children is None:
             raise DesignError("nothing to select: evolve first (there are no children)")
@@ -208,6 +210,7 @@ class DesignSession:
         self.generation += 1
         self._log(
             "select",
+            by=by,
             generation=self.generation,
             picks={str(k): v for k, v in sorted(chosen.items())},
             decisions=[[d.winner, d.reason] for d in decisions],
@@ -232,6 +235,21 @@ class DesignSession:
         (self.parent_scores if s.side == "parent" else self.child_scores)[s.pair] = value
         self._log("add_case", slot=[s.pair, s.side], genes=list(genes.values), score=value, index=index)
         return index
+
+    def add_design_case(self, genes: Genes | Sequence[int], score: float) -> int:
+        """Store a design that is not on screen (a suggestion of the automatic search) as a case."""
+        g = genes if isinstance(genes, Genes) else Genes.of(genes)
+        value = check_score(score, what="score of the case")
+        index = self.cases.add(g.values, value)
+        self._log("add_case", slot=None, genes=list(g.values), score=value, index=index)
+        return index
+
+    def note(self, action: str, **fields: Any) -> None:
+        """Log something that changes no state (the search switched on or off, a design saved);
+        replay skips it."""
+        if action not in _NOTES:
+            raise DesignError(f"{action!r} is not a note (notes: {', '.join(sorted(_NOTES))})")
+        self._log(action, **fields)
 
     def edit(self, slot: Slot | tuple[int, str], genes: Genes | Sequence[int], score: float | None = None) -> None:
         """Set a candidate's genes; with a score, also store it as a case (thesis 5.2).
@@ -318,7 +336,10 @@ class DesignSession:
             elif action == "score":
                 session.score(tuple(rec["slot"]), rec["value"])
             elif action == "add_case":
-                session.add_case(tuple(rec["slot"]), rec["score"])
+                if rec["slot"] is None:
+                    session.add_design_case(rec["genes"], rec["score"])
+                else:
+                    session.add_case(tuple(rec["slot"]), rec["score"])
             elif action == "edit":
                 session.edit(tuple(rec["slot"]), rec["genes"], rec["score"])
             elif action == "rescore_case":
@@ -328,6 +349,8 @@ class DesignSession:
             elif action == "reset":
                 session.reset()
                 _same(p, number, "parents", session.parents, rec["parents"])
+            elif action in _NOTES:
+                continue
             else:
                 raise DesignError(f"{p}, line {number}: unknown action {action!r}")
         return session
@@ -366,6 +389,9 @@ class DesignSession:
     def _log(self, action: str, **fields: Any) -> None:
         if self.log is not None:
             self.log.write(action, **fields)
+
+
+_NOTES = frozenset({"search", "save"})
 
 
 def _decide(pair: int, parent: Candidate, child: Candidate, pick: Side | None) -> PairDecision:
