@@ -64,6 +64,8 @@ class SearchConfig:
     suggestions: int = 5
     memory: int = 5000
     """How many distinct designs the search remembers as possible suggestions."""
+    apart: float = 0.0
+    """Suggest only designs at least this far (Euclidean, in gene steps) from every case."""
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.pace_s) and self.pace_s >= 0):
@@ -130,13 +132,21 @@ class AutoSearch:
     def on(self) -> bool:
         return self._on
 
-    def suggestions(self, count: int | None = None) -> list[Suggestion]:
-        """The best designs the search produced, by the current estimate, leaving out cases."""
+    def suggestions(self, count: int | None = None, *, since: int = 0, apart: float | None = None) -> list[Suggestion]:
+        """The best designs the search produced, by the current estimate, leaving out cases.
+
+        `since`: only designs first produced in that search generation or later (what is new
+        since the person last looked). `apart`: only designs at least that far from every
+        case (default `SearchConfig.apart`), so that a suggestion differs visibly from what
+        the person has already judged.
+        """
         k = self.config.suggestions if count is None else count
+        least = self.config.apart if apart is None else apart
         cases = self.session.cases
-        if not len(cases) or not self._found:
+        found = [(g, n) for g, n in self._found.items() if n >= since]
+        if not len(cases) or not found:
             return []
-        genes = np.array(list(self._found), dtype=float)
+        genes = np.array([g for g, _ in found], dtype=float)
         case_genes = np.array([c.genes for c in cases], dtype=float)
         scores = np.array([c.score for c in cases], dtype=float)
         d = np.sqrt(((genes[:, None, :] - case_genes[None, :, :]) ** 2).sum(axis=-1))
@@ -145,8 +155,8 @@ class AutoSearch:
         dmax = self.session.dmax()
         factor = np.ones(len(genes)) if dmax <= 0 else np.clip((dmax - nearest_d) / dmax, 0.0, 1.0)
         estimate = factor * scores[nearest]
-        generation = np.array(list(self._found.values()))
-        fresh = nearest_d > 0
+        generation = np.array([n for _, n in found])
+        fresh = (nearest_d > 0) & (nearest_d >= least)
         order = sorted(np.flatnonzero(fresh), key=lambda i: (-estimate[i], -generation[i]))[:k]
         return [
             Suggestion(Genes(tuple(int(v) for v in genes[i])), float(estimate[i]), int(generation[i])) for i in order

@@ -22,8 +22,11 @@ p10   upper_angle     upper joint swing
 The chip knows only stop/forward/reverse per motor, so speed and angle become timing: a joint
 is driven in pulses of `PULSE_PERIOD_MS`, on for a duty cycle set by its speed gene, until its
 total on-time, set by the angle gene, is spent; it holds for `TURN_HOLD_MS`, then is driven the
-other way for the same on-time, back to where it started. Both joints move at once (one track
-each). The swing goes from the open stance towards closing (lower joint forward, upper joint
+other way, back into the end stop it started from: for the same on-time plus a margin
+(`homing_on_ms`), so that late or early codes (an event loop under load, a radio link) cannot
+leave it short of the stop. Repeated motions then never drift, as long as they start at the
+stop, which is why the daemon plays them only in the open form. Both joints move at once (one
+track each). The swing goes from the open stance towards closing (lower joint forward, upper joint
 reverse, the directions of the close motion, thesis Fig. 36), because the robot emotes when it
 is open and its joints stand at their opening end stops then. A full swing (angle 10) spends
 half of the on-time the thesis' open/close motions use for the whole fold (upper 900 ms,
@@ -69,6 +72,8 @@ GENE_BOUNDS = Bounds.uniform(DIMENSIONS, GENE_MIN, GENE_MAX)
 PULSE_PERIOD_MS = 200
 MIN_DUTY = 0.2
 TURN_HOLD_MS = 200
+HOME_MARGIN = 0.25
+HOME_EXTRA_MS = 100
 
 
 @dataclass(frozen=True, slots=True)
@@ -151,6 +156,11 @@ def on_time_ms(angle: int, swing: JointSwing) -> int:
     return round(swing.full_swing_on_ms * angle / GENE_MAX)
 
 
+def homing_on_ms(out_on_ms: int) -> int:
+    """On-time of the way back: the way out plus a margin that ends against the end stop."""
+    return round(out_on_ms * (1.0 + HOME_MARGIN)) + HOME_EXTRA_MS if out_on_ms > 0 else 0
+
+
 def pulse_steps(drive: Drive, motor: Motor, on_total_ms: int, speed: int) -> list[Step]:
     """Pulses of `drive` on `motor` until `on_total_ms` of on-time is spent."""
     on_per_period = max(1, round(PULSE_PERIOD_MS * duty_cycle(speed)))
@@ -176,7 +186,7 @@ def joint_track(swing: JointSwing, speed: int, angle: int) -> Track | None:
     steps = [
         *pulse_steps(swing.out, swing.motor, on_total, speed),
         Step(STOP, TURN_HOLD_MS),
-        *pulse_steps(swing.back, swing.motor, on_total, speed),
+        *pulse_steps(swing.back, swing.motor, homing_on_ms(on_total), speed),
     ]
     return Track(name=swing.motor.key, motors=frozenset({swing.motor}), steps=tuple(steps))
 

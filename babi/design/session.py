@@ -176,10 +176,9 @@ class DesignSession:
 
     def dmax(self) -> float:
         """Largest distance among the rounded parents, children and cases (see cases.py)."""
-        points: list[Sequence[float]] = [self._genes(x).values for x in self.parents]
-        if self.children is not None:
-            points += [self._genes(x).values for x in self.children]
-        points += [c.genes for c in self.cases]
+        shown = self.parents if self.children is None else np.vstack([self.parents, self.children])
+        rounded = np.clip(np.rint(shown), np.ceil(self.bounds.lo), np.floor(self.bounds.hi))
+        points: list[Sequence[float]] = [*rounded, *(c.genes for c in self.cases)]
         return max_distance(points)
 
     # --- the operations ----------------------------------------------------------------
@@ -189,7 +188,8 @@ class DesignSession:
         self.children = make_children(self.rng, self.parents, self.bounds, self.config)
         self.child_scores = [None] * self.size
         self._log("evolve", by=by, generation=self.generation, children=self.children.tolist())
-        return [self.candidate((i, "child")) for i in range(self.size)]
+        dmax = self.dmax() if len(self.cases) else 0.0
+        return [self.candidate((i, "child"), dmax=dmax) for i in range(self.size)]
 
     def select(self, picks: Mapping[int, str] | None = None, *, by: Actor = "user") -> list[PairDecision]:
         """[Selection]: keep one of each pair; the kept one becomes the parent."""

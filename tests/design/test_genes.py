@@ -10,6 +10,7 @@ from babi.design.genes import (
     UPPER_SWING,
     Genes,
     duty_cycle,
+    homing_on_ms,
     motion_from_genes,
 )
 from babi.errors import DesignError
@@ -47,9 +48,11 @@ def test_angle_gene_sets_the_on_time_and_the_joint_comes_back() -> None:
         upper_out = on_time(m, Motor.UPPER_JOINT, UPPER_SWING.out)
         assert lower_out == round(LOWER_SWING.full_swing_on_ms * angle / 10)
         assert upper_out == round(UPPER_SWING.full_swing_on_ms * angle / 10)
-        # back to rest: as much drive the other way
-        assert on_time(m, Motor.LOWER_JOINT, LOWER_SWING.back) == lower_out
-        assert on_time(m, Motor.UPPER_JOINT, UPPER_SWING.back) == upper_out
+        # back to rest: more drive the other way than out, so it ends against the stop
+        assert on_time(m, Motor.LOWER_JOINT, LOWER_SWING.back) == homing_on_ms(lower_out)
+        assert on_time(m, Motor.UPPER_JOINT, UPPER_SWING.back) == homing_on_ms(upper_out)
+        if angle:
+            assert homing_on_ms(upper_out) >= round(1.25 * upper_out) + 100
 
 
 def test_speed_gene_is_the_duty_cycle_so_a_faster_motion_is_shorter() -> None:
