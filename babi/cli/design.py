@@ -11,7 +11,7 @@ import numpy as np
 from babi.design.de import initial_population, round_genes
 from babi.design.genes import GENE_BOUNDS, GENES, Genes
 from babi.design.store import Design, DesignStore, design_name
-from babi.design.wireframe import OPEN_POSE, wireframe_svg
+from babi.design.wireframe import design_pose, wireframe_svg
 from babi.errors import DesignError
 from babi.motions import Motion
 
@@ -39,7 +39,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("name")
     p.add_argument("--svg", metavar="FILE", help="write the face as SVG")
     p.add_argument("--frame", choices=("a", "b", "c"), default="a", help="talking frame for --svg (thesis Fig. 44)")
-    p.add_argument("--wireframe", metavar="FILE", help="write the body wireframe (open pose) as SVG")
+    p.add_argument(
+        "--wireframe",
+        metavar="FILE",
+        help="write the body wireframe (its face, at the pose its motion swings to) as SVG",
+    )
     p.set_defaults(func=cmd_show)
 
     p = sub.add_parser("export", help="write a design as .json (design), .svg (talking face) or .toml (motion)")
@@ -98,8 +102,9 @@ def cmd_show(args: argparse.Namespace) -> int:
         _write(Path(args.svg), design.face_svg(args.frame))
         print(f"  face (frame {args.frame}) -> {args.svg}")
     if args.wireframe:
-        _write(Path(args.wireframe), wireframe_svg(*OPEN_POSE))
-        print(f"  wireframe -> {args.wireframe}")
+        lower, upper = design_pose(design.genes)
+        _write(Path(args.wireframe), wireframe_svg(lower, upper, face=design.genes))
+        print(f"  wireframe (its face, at lower {lower:.0f} deg, upper {upper:.0f} deg) -> {args.wireframe}")
     return 0
 
 

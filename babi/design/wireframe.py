@@ -13,7 +13,7 @@ part                   vertices  lines
 camera (box)           8         6
 3 wheels (18-gons)     3 x 18    3
 2 eyes (12-gons)       2 x 12    2
-mouth (arc)            8         1
+mouth (curve)          8         1
 2 hinge axes           2 x 2     2
 total                  122       32
 =====================  ========  =====
@@ -22,15 +22,23 @@ A line is a polyline over vertex indices; a box is its two rectangles (closed lo
 four side edges. Coordinates: x across (width), y along the length, z up, millimetres.
 Projection: rotate by yaw (about z) then pitch (about x), then a pinhole camera at `distance`
 in front, `focal` scaling, into an SVG viewBox.
+
+The face on the phone plate is the design's own (genes p1, p2, p5, p6, as in `face.py`): the
+eyes' height follows p1 and their tilt p2, the mouth curve bends with p5 and narrows as p6
+opens it; `design_pose` is the pose the design's motion swings to. So every design draws its
+own figure. `babi/design/studio/static/wireframe.js` is this module in the browser; the
+studio tests check that both give the same vertices.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from babi.design.genes import GENE_MAX, NEUTRAL, Genes, motion_from_genes
 from babi.errors import DesignError
 from babi.protocol import MotorCode
 
@@ -41,6 +49,12 @@ WHEEL_R = 9.0
 CIRCLE_N = 18
 EYE_N = 12
 MOUTH_N = 8
+EYE_X = 18.0
+EYE_Y = 100.0
+EYE_RX = 8.0
+MOUTH_Y = 74.0
+MOUTH_HALF = 22.0
+NEUTRAL_FACE = (NEUTRAL,) * 6
 
 
 @dataclass(frozen=True, slots=True)
@@ -100,11 +114,15 @@ def _plate_corners(length: float, thickness: float) -> np.ndarray:
     return np.array(bottom + top, dtype=float)
 
 
-def body_model(lower_deg: float = 0.0, upper_deg: float = 0.0) -> Wireframe:
-    """The wireframe posed at the given joint angles (degrees from closed)."""
+def body_model(
+    lower_deg: float = 0.0, upper_deg: float = 0.0, face: Genes | Sequence[float] | None = None
+) -> Wireframe:
+    """The wireframe posed at the given joint angles (degrees from closed), with `face`'s
+    eyes and mouth (genes p1..p6, or all ten; neutral if None)."""
     for name, v in (("lower_deg", lower_deg), ("upper_deg", upper_deg)):
         if not math.isfinite(v):
             raise DesignError(f"wireframe pose: {name} must be a finite angle, got {v!r}")
+    eye_open, eye_tilt, _, _, mouth_curve, mouth_open = _face_genes(face)
     b = _Builder()
     lift = WHEEL_R
     # Base plate, wheels under it: y runs front (0) to rear (LENGTH).
@@ -137,13 +155,23 @@ def body_model(lower_deg: float = 0.0, upper_deg: float = 0.0) -> Wireframe:
     cam = _plate_corners(16.0, 8.0) * (0.25, 1, 1) + (0, LENGTH - 18.0, PLATE)
     b.box(cam @ r_upper.T + upper_pivot)
 
-    # Face on the phone's screen side (its z = 0 face in the phone frame, facing out when open).
-    for ex in (-18.0, 18.0):
-        ang = np.linspace(0, 2 * math.pi, EYE_N, endpoint=False)
-        eye = np.stack([ex + 8 * np.cos(ang), 100.0 + 6 * np.sin(ang), np.full_like(ang, -0.5)], axis=1)
+    # Face on the phone's screen side (its z = 0 face in the phone frame, facing out when open);
+    # +y is up the face (the camera end). Eyes: p1 opens them, p2 lifts their outer corners.
+    ry = 1.0 + 6.0 * eye_open / GENE_MAX
+    tilt = math.radians((eye_tilt - NEUTRAL) * 4.0)
+    ang = np.linspace(0, 2 * math.pi, EYE_N, endpoint=False)
+    for side in (-1.0, 1.0):
+        ex, ey = EYE_RX * np.cos(ang), ry * np.sin(ang)
+        a = side * tilt  # the outer end (away from the middle) goes up
+        x = side * EYE_X + ex * math.cos(a) - ey * math.sin(a)
+        y = EYE_Y + ex * math.sin(a) + ey * math.cos(a)
+        eye = np.stack([x, y, np.full_like(ang, -0.5)], axis=1)
         b.loop(eye @ r_upper.T + upper_pivot)
-    arc = np.linspace(math.pi * 0.15, math.pi * 0.85, MOUTH_N)
-    mouth = np.stack([22 * np.cos(arc), 70.0 - 8 * np.sin(arc) + 8, np.full_like(arc, -0.5)], axis=1)
+    # Mouth: p5 lifts the corners (smile) or drops them, p6 narrows it as it opens.
+    half = MOUTH_HALF * (1.0 - 0.25 * mouth_open / GENE_MAX)
+    bend = (mouth_curve - NEUTRAL) * 1.6
+    u = np.linspace(-1.0, 1.0, MOUTH_N)
+    mouth = np.stack([half * u, MOUTH_Y + bend * (u * u - 0.5), np.full_like(u, -0.5)], axis=1)
     b.loop(mouth @ r_upper.T + upper_pivot, closed=False)
 
     # Hinge axes across the width.
@@ -172,16 +200,33 @@ def project(
     return np.stack([rotated[:, 0] * scale, -rotated[:, 2] * scale], axis=1)
 
 
+def _face_genes(face: Genes | Sequence[float] | None) -> tuple[float, ...]:
+    if face is None:
+        return tuple(float(v) for v in NEUTRAL_FACE)
+    values = tuple(float(v) for v in (face.values if isinstance(face, Genes) else face))[:6]
+    if len(values) != 6 or not all(math.isfinite(v) and 0 <= v <= GENE_MAX for v in values):
+        raise DesignError(f"wireframe face: genes p1..p6 must be numbers 0..10, got {list(values)!r}")
+    return values
+
+
+def design_pose(genes: Genes) -> tuple[float, float]:
+    """The pose the design's motion swings to (furthest from the open stance), for a still."""
+    frames = pose_frames(motion_from_genes(genes).timeline())
+    far = max(frames, key=lambda f: abs(f[1] - OPEN_POSE[0]) + abs(f[2] - OPEN_POSE[1]))
+    return (far[1], far[2])
+
+
 def wireframe_svg(
     lower_deg: float = 0.0,
     upper_deg: float = 0.0,
     *,
+    face: Genes | Sequence[float] | None = None,
     yaw: float = 35.0,
     pitch: float = 20.0,
     size: int = 320,
     stroke: str = "#2b6cb0",
 ) -> str:
-    model = body_model(lower_deg, upper_deg)
+    model = body_model(lower_deg, upper_deg, face)
     pts = project(model, yaw=yaw, pitch=pitch)
     half = size / 2
     extent = 230.0  # mm-equivalent half-extent that fits the open body at any rotation

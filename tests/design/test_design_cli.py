@@ -52,3 +52,17 @@ def test_user_errors_exit_1_with_a_message(tmp_path: Path, capsys: pytest.Captur
     run(capsys, "design", "--store", store, "new", "x", "--genes", "1,1,1,1,1,1,1,1,1,1")
     code, _, err = run(capsys, "design", "--store", store, "new", "x", "--seed", "1")
     assert code == 1 and "exists already" in err
+
+
+def test_the_wireframe_is_each_designs_own(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    files = {}
+    for name in ("pleasure", "sadness", "anger", "surprise"):
+        files[name] = tmp_path / f"{name}.svg"
+        code, out, _ = run(
+            capsys, "design", "--store", str(tmp_path / "s"), "show", name, "--wireframe", str(files[name])
+        )
+        assert code == 0 and "its face" in out
+    texts = {name: path.read_text() for name, path in files.items()}
+    assert len(set(texts.values())) == 4  # four designs, four figures
+    for text in texts.values():
+        assert len(ET.fromstring(text).findall(".//{http://www.w3.org/2000/svg}path")) == 32

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from babi.design.genes import Genes, motion_from_genes
-from babi.design.wireframe import OPEN_POSE, body_model, pose_frames, project, wireframe_svg
+from babi.design.wireframe import OPEN_POSE, body_model, design_pose, pose_frames, project, wireframe_svg
 from babi.errors import DesignError
 
 
@@ -61,3 +61,29 @@ def test_pose_frames_follow_the_designed_motion_and_return() -> None:
     assert lowest_lower == pytest.approx(OPEN_POSE[0] - 15, abs=1e-6)  # 500 ms at 30 deg/s
     assert frames[-1][1:] == pytest.approx(OPEN_POSE)
     assert frames[-1][0] == motion.duration_ms
+
+
+def test_the_face_on_the_phone_follows_the_genes() -> None:
+    eyes = slice(8 + 3 * 18 + 3 * 8, 8 + 3 * 18 + 3 * 8 + 24)  # base, 3 wheels, body, phone, camera
+    mouth = slice(eyes.stop, eyes.stop + 8)
+
+    def part(genes: list[int], which: slice) -> np.ndarray:
+        return body_model(0, 0, genes).vertices[which]
+
+    neutral = [5] * 6
+    wide, slit = part([10, 5, 5, 5, 5, 5], eyes), part([0, 5, 5, 5, 5, 5], eyes)
+    assert np.ptp(wide[:12, 1]) > 5 * np.ptp(slit[:12, 1])  # p1: eye height (y up the face)
+    smile, frown = part([5, 5, 5, 5, 10, 0], mouth), part([5, 5, 5, 5, 0, 0], mouth)
+    # p5: corners above the middle for a smile, below it for a frown
+    assert smile[0, 1] > smile[4, 1] and frown[0, 1] < frown[4, 1]
+    assert np.ptp(part([5, 5, 5, 5, 5, 10], mouth)[:, 0]) < np.ptp(part(neutral, mouth)[:, 0])  # p6 narrows it
+    assert not np.allclose(part([5, 9, 5, 5, 5, 5], eyes), part(neutral, eyes))  # p2 tilts them
+    with pytest.raises(DesignError, match="p1..p6"):
+        body_model(0, 0, [11, 5, 5, 5, 5, 5])
+
+
+def test_design_pose_is_where_the_motion_swings_to() -> None:
+    still = Genes((5, 5, 5, 5, 5, 5, 0, 0, 0, 0))
+    assert design_pose(still) == pytest.approx(OPEN_POSE)
+    big = design_pose(Genes((5, 5, 5, 5, 5, 5, 10, 10, 10, 10)))
+    assert big == pytest.approx((OPEN_POSE[0] - 15, OPEN_POSE[1] - 45))
