@@ -46,6 +46,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.set_defaults(func=cmd_show)
 
+    p = sub.add_parser("studio", help="serve the design studio (thesis Fig. 48) in the browser, no daemon needed")
+    p.add_argument("--host", default="127.0.0.1", help="loopback address to serve on (default: %(default)s)")
+    p.add_argument("--port", type=int, default=8766, help="port (default: %(default)s; 0 picks a free one)")
+    p.add_argument("--work-dir", metavar="DIR", help="case bases and session logs (default: the user data dir)")
+    p.set_defaults(func=cmd_studio)
+
     p = sub.add_parser("export", help="write a design as .json (design), .svg (talking face) or .toml (motion)")
     p.add_argument("name")
     p.add_argument("--out", required=True, metavar="FILE")
@@ -105,6 +111,26 @@ def cmd_show(args: argparse.Namespace) -> int:
         lower, upper = design_pose(design.genes)
         _write(Path(args.wireframe), wireframe_svg(lower, upper, face=design.genes))
         print(f"  wireframe (its face, at lower {lower:.0f} deg, upper {upper:.0f} deg) -> {args.wireframe}")
+    return 0
+
+
+def cmd_studio(args: argparse.Namespace) -> int:
+    import asyncio
+
+    from babi.design.studio.serve import serve
+
+    if not 0 <= args.port <= 65535:
+        raise DesignError(f"--port must be 0..65535, got {args.port}")
+    work_dir = Path(args.work_dir) if args.work_dir else None
+    asyncio.run(
+        serve(
+            host=args.host,
+            port=args.port,
+            store=_store(args),
+            work_dir=work_dir,
+            ready=lambda url: print(f"design studio: {url} (Ctrl-C to stop)", flush=True),
+        )
+    )
     return 0
 
 
