@@ -1,98 +1,302 @@
-"""Thesis 6.4 again, with simulated users: "selecting all" against IEC + non-IEC fusion.
+"""Thesis 6.4 again, with simulated users: "selecting all" against IEC + non-IEC fusion, in seconds.
 
-Both methods run on the real `babi.design.DesignSession` (DE/rand/1/bin, NP 10, F 0.5, CR 0.5);
-only the person is simulated. The user model (also in docs/design.md):
+The thesis measured the time eight people took to design an emotion: 264 s with "selecting
+all" (the person picks in every pair, no case base) against 90 s with the fusion method
+(paired t-test, t(7) = 7.63). Here both methods run on babi's real engine - `DesignSession`
+(DE/rand/1/bin, NP 10, F 0.5, CR 0.5) and, for fusion, the Fig. 46 search `AutoSearch` - and
+only the person is simulated. Their time comes from the Keystroke-Level Model (Card, Moran &
+Newell 1980, CACM 23(7)): published operator times, summed over what the person does.
 
-- Target: each user has a hidden target design per emotion: babi's shipped design for that
-  emotion plus a personal offset (Gaussian, sd `TARGET_SD` per gene, clipped to 0..10), so
-  users want different things (thesis 6.4: "different users expect different expressions").
-- What the user cares about: a weighted distance to the target over the rounded genes that
-  are shown; face genes weigh 1, body-motion genes `MOTION_WEIGHT` (thesis 6.4: examinees paid
-  little attention to the body motion).
-- Judgement: the user perceives that distance with multiplicative noise, d * (1 + e),
-  e ~ N(0, noise) drawn afresh for every look; each user's noise is drawn from
-  U(`NOISE_LOW`, `NOISE_HIGH`). Perceived scores are 10 * (1 - d_perceived / `SCORE_SPAN`),
-  clipped to 0..10.
-- Satisfied: as soon as a candidate on screen (a parent, or a new child) is truly within
-  `SATISFIED` of the target, the user stops. Runs that never get there stop at
-  `MAX_GENERATIONS` and are counted as unsatisfied.
-- Actions: a button press ([Evolving], [Selection], [Reset]) is one action, a pick in a pair
-  is one, adding a candidate to the case base with a score is two (choose it, enter the score).
-- Patience (both methods): after `STALL_GENERATIONS` generations in which no new child looked
-  better than the best seen so far, the user presses [Reset] (the case base stays).
+KLM operators (seconds): K keystroke 0.28 (average non-secretary typist), P point with the
+mouse 1.10, B mouse button click 0.20, H home the hand between mouse and keyboard 0.40,
+M mental preparation 1.35, R system response (as given). What each action costs:
 
-Selecting all: every generation the user presses Evolving, picks in all 10 pairs (the one
-perceived closer), presses Selection; no case base. Fusion: the user presses Evolving, picks
-only in pairs where one side is clearly better (perceived distances differ by more than
-`CLEAR_MARGIN` relative), adds the perceived best child to the case base with its perceived
-score when that score beats the best case so far (by more than `ADD_MARGIN`), and presses
-Selection; the case base estimate (eq. 1)
-decides the pairs the user left. Same users, same targets, same initial populations for both.
+    look     M             one look at a pair (parent | child), or at one candidate
+    pick     P B           tick a pair's checkbox
+    button   P B           [Evolving], [Selection], [Reset], [Fast-forward]
+    add case P B M P B H K K H P B
+                           choose the candidate, decide its score, click the score box,
+                           type a digit and Enter, back to the mouse, [Add to case base]
+    confirm  P B M         open a candidate enlarged and look again before keeping it
 
-    python benchmarks/iec_study.py [--users 30] [--json] [--de-seeds 25]
+The simulated person (per user model, `MODELS`):
+
+- wants a hidden target per emotion: babi's shipped design plus a personal Gaussian offset
+  (sd `TARGET_SD` per gene, clipped to 0..10): different users want different things (6.4);
+- cares about a weighted distance over the shown genes: face genes 1, body genes
+  `MOTION_WEIGHT` (6.4: examinees paid little attention to the body motion);
+- perceives that distance with noise, afresh at every look: multiplicative d (1 + e) or
+  additive d + e, e ~ N(0, s) with s per user from the model's range; an inconsistent user
+  also lapses (a look at random) and changes their mind (the target drifts at every look);
+- scores what they see as 10 (1 - d_perceived / `SCORE_SPAN`), clipped to 0..10;
+- stops on what they perceive, not on the truth: a candidate that looks within `SATISFIED`
+  is opened and looked at again (confirm); if it still looks within, they keep it and stop;
+- presses [Reset] when `STALL` rounds in a row brought nothing that looked better (both arms).
+
+Selecting all: [Evolving], a look at each of the 10 pairs and a pick in each (the one that
+looks closer), [Selection]; no case base. Fusion (Fig. 46): [Evolving] and a look at the 10
+pairs once; the best-looking candidate goes into the case base with its score; then in rounds:
+[Fast-forward] (`FORWARD` generations of the non-IEC search, eq. 1 fitness; R = `FORWARD_R_S`),
+a look at the `LOOKS` best new suggestions; one that looks better than the best case is added
+with its score.
+
+Final quality is the true distance of the kept design at the stop. A run is censored when the
+person's time reaches `CAP_S` (long enough that neither arm should); censored runs are counted
+per arm and enter the paired test at the cap. The test is the paired Wilcoxon signed-rank test
+over users (each user's mean over the three emotions), also run on quality.
+
+Seeds: the method's parameters (`FORWARD`, `LOOKS`, `STALL`) were chosen on users from
+`TUNING_SEED`; the figures reported in docs/design.md are for users from `--seed` (2021),
+which were not looked at while choosing.
+
+    python benchmarks/iec_study.py [--users 30] [--seed 2021] [--json] [--png PATH] [--models a,b]
 """
 
 from __future__ import annotations
 
 import argparse
+import asyncio
 import json
+import math
 import sys
 import time
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Awaitable, Callable, Sequence
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Literal, Protocol
 
 import numpy as np
 from scipy import stats
 
+from babi.design.autosearch import AutoSearch, SearchConfig
 from babi.design.cases import CaseBase
 from babi.design.genes import DIMENSIONS
-from babi.design.session import DesignSession
+from babi.design.session import Candidate, DesignSession
 from babi.design.store import DesignStore
 
 EMOTIONS = ("pleasure", "sadness", "anger")
+KLM_S = {"K": 0.28, "P": 1.10, "B": 0.20, "H": 0.40, "M": 1.35}
+ACTION_OPERATORS = {"look": "M", "pick": "PB", "button": "PB", "confirm": "PBM"}
+ADD_CASE_OPERATORS = "PB M [PB B...] PB"
+"""Choose the candidate, decide the score, step the score editor (0.5 per click) from what it
+shows, press [Add to case base]; see `UserTime.add_case`."""
+ACTION_COUNTS = {"look": 0, "pick": 1, "button": 1, "confirm": 1}
+"""User actions (operations with mouse or keyboard) per action; a look is not one."""
+
 TARGET_SD = 2.0
 MOTION_WEIGHT = 0.5
-NOISE_LOW, NOISE_HIGH = 0.05, 0.25
 SCORE_SPAN = 12.0
 SATISFIED = 3.0
-MAX_GENERATIONS = 150
-CLEAR_MARGIN = 0.25
-ADD_MARGIN = 0.0
-STALL_GENERATIONS = 10
+STALL = 8
+FORWARD = 10
+LOOKS = 3
+APART = SearchConfig().apart
+SCORE_GRID = 0.5
+CHECK_TWICE = 1
+FORWARD_R_S = 0.25
+CAP_S = 4 * 3600.0
+TUNING_SEED = 7
+DEFAULT_SEED = 2021
 TUNABLE = (
     "TARGET_SD",
     "MOTION_WEIGHT",
-    "NOISE_LOW",
-    "NOISE_HIGH",
+    "SCORE_SPAN",
     "SATISFIED",
-    "MAX_GENERATIONS",
-    "CLEAR_MARGIN",
-    "ADD_MARGIN",
-    "STALL_GENERATIONS",
+    "STALL",
+    "FORWARD",
+    "LOOKS",
+    "APART",
+    "CHECK_TWICE",
+    "CAP_S",
 )
 
 REPO = Path(__file__).resolve().parent.parent
 PNG = REPO / "docs" / "img" / "iec_study.png"
 
 
+@dataclass(frozen=True)
+class UserModel:
+    name: str
+    noise: Literal["multiplicative", "additive"]
+    low: float
+    high: float
+    lapse: float = 0.0
+    """Chance that a look is a random judgement (perceived distance uniform in 0..SCORE_SPAN)."""
+    drift_sd: float = 0.0
+    """Per look and gene: the target wanders (a person who changes their mind)."""
+    about: str = ""
+
+
+MODELS = (
+    UserModel("baseline", "multiplicative", 0.05, 0.25, about="d (1 + e), s ~ U(0.05, 0.25) per user"),
+    UserModel("precise", "multiplicative", 0.0, 0.05, about="d (1 + e), s ~ U(0, 0.05)"),
+    UserModel("noisy", "multiplicative", 0.25, 0.45, about="d (1 + e), s ~ U(0.25, 0.45)"),
+    UserModel("additive", "additive", 0.3, 1.0, about="d + e, s ~ U(0.3, 1.0) distance units"),
+    UserModel(
+        "inconsistent",
+        "multiplicative",
+        0.05,
+        0.25,
+        lapse=0.1,
+        drift_sd=0.02,
+        about="baseline noise, 10 % random looks, target drifts sd 0.02 per gene per look",
+    ),
+)
+
+
+@dataclass
+class UserTime:
+    """The person's time by the KLM, and what they did."""
+
+    seconds: float = 0.0
+    actions: int = 0
+    counts: dict[str, float] = field(default_factory=dict)
+
+    def do(self, action: str, times: int = 1) -> None:
+        self.spend(action, ACTION_OPERATORS[action] * times, ACTION_COUNTS[action] * times, times)
+
+    def add_case(self, default: float, score: float) -> None:
+        """Choose the candidate, decide the score, step the score editor from what it shows
+        (the candidate's score or estimate) to it in 0.5 steps, press [Add to case base]."""
+        steps = round(abs(score - default) / SCORE_GRID)
+        editor = ("PB" + "B" * (steps - 1)) if steps else ""
+        self.spend("add_case", "PBM" + editor + "PB", 2 + steps, 1)
+
+    def spend(self, action: str, operators: str, actions: int, times: int) -> None:
+        self.seconds += sum(KLM_S[op] for op in operators)
+        self.actions += actions
+        self.counts[action] = self.counts.get(action, 0) + times
+
+    def wait(self, seconds: float) -> None:
+        self.seconds += seconds
+        self.counts["wait_s"] = self.counts.get("wait_s", 0.0) + seconds
+
+
 @dataclass
 class SimUser:
     user: int
-    targets: dict[str, np.ndarray]
+    model: UserModel
+    base_targets: dict[str, np.ndarray]
     noise: float
-    rng: np.random.Generator
+    rng: np.random.Generator = field(default_factory=np.random.default_rng)
+    target: np.ndarray = field(default_factory=lambda: np.zeros(DIMENSIONS))
 
-    def distance(self, genes: tuple[int, ...], emotion: str) -> float:
+    def begin(self, emotion: str, rng: np.random.Generator) -> None:
+        self.target = self.base_targets[emotion].copy()
+        self.rng = rng
+
+    def distance(self, genes: Sequence[int]) -> float:
         weights = np.array([1.0] * 6 + [MOTION_WEIGHT] * 4)
-        diff = (np.asarray(genes, dtype=float) - self.targets[emotion]) * weights
+        diff = (np.asarray(genes, dtype=float) - self.target) * weights
         return float(np.sqrt(np.dot(diff, diff)))
 
-    def perceived(self, genes: tuple[int, ...], emotion: str) -> float:
-        return self.distance(genes, emotion) * max(0.0, 1.0 + self.rng.normal(0.0, self.noise))
+    def perceive(self, genes: Sequence[int]) -> float:
+        m = self.model
+        if m.drift_sd > 0:
+            self.target = np.clip(self.target + self.rng.normal(0.0, m.drift_sd, DIMENSIONS), 0, 10)
+        if m.lapse > 0 and self.rng.random() < m.lapse:
+            return float(self.rng.uniform(0.0, SCORE_SPAN))
+        d = self.distance(genes)
+        e = self.rng.normal(0.0, self.noise)
+        return max(0.0, d * (1.0 + e) if m.noise == "multiplicative" else d + e)
 
-    def score_of(self, perceived: float) -> float:
-        return float(np.clip(10.0 * (1.0 - perceived / SCORE_SPAN), 0.0, 10.0))
+    @staticmethod
+    def score_of(perceived: float) -> float:
+        """On the score editor's grid of 0.5."""
+        raw = float(np.clip(10.0 * (1.0 - perceived / SCORE_SPAN), 0.0, 10.0))
+        return round(raw / SCORE_GRID) * SCORE_GRID
+
+    def satisfied(self, genes: Sequence[int], perceived: float, clock: UserTime) -> bool:
+        """A candidate that looks good enough is opened and looked at again before keeping it."""
+        if perceived > SATISFIED:
+            return False
+        clock.do("confirm")
+        return self.perceive(genes) <= SATISFIED
+
+
+@dataclass(frozen=True)
+class Shown:
+    """A candidate as the page shows it: its genes and what the score editor starts at."""
+
+    genes: tuple[int, ...]
+    default_score: float
+
+
+class DesignUI(Protocol):
+    """What the simulated person operates: the engine directly, or the studio page."""
+
+    async def evolve(self) -> None: ...
+    async def pairs(self) -> list[tuple[Shown, Shown | None]]: ...
+    async def pick(self, pair: int, side: str) -> None: ...
+    async def select(self) -> None: ...
+    async def reset(self) -> None: ...
+    async def add_case(self, pair: int, side: str, score: float) -> None: ...
+    async def add_genes(self, genes: tuple[int, ...], score: float) -> None: ...
+    async def fast_forward(self) -> None: ...
+    async def suggestions(self) -> list[Shown]: ...
+    async def progress(self) -> tuple[int, int]:
+        """(generations so far, cases in the case base)."""
+        ...
+
+
+def default_score(score: float | None, estimate: float | None) -> float:
+    """What the studio's score editor starts at (studio.js `defaultScore`): the candidate's
+    score, else its estimate on the 0.5 grid (halves round up), else 5."""
+    if score is not None:
+        return score
+    if estimate is not None:
+        return math.floor(estimate / SCORE_GRID + 0.5) * SCORE_GRID
+    return 5.0
+
+
+class EngineUI:
+    """The person's operations straight on `AutoSearch`: what the studio's API calls."""
+
+    def __init__(self, session_seed: int, *, forward_s: list[float] | None = None) -> None:
+        self.search = AutoSearch(
+            DesignSession(seed=session_seed, cases=CaseBase(DIMENSIONS)),
+            SearchConfig(pace_s=0.0, resume_after_s=None, apart=APART),
+        )
+        self.forward_s = forward_s if forward_s is not None else []
+        self._since = 0
+
+    async def evolve(self) -> None:
+        self.search.evolve()
+
+    async def pairs(self) -> list[tuple[Shown, Shown | None]]:
+        def shown(c: Candidate) -> Shown:
+            return Shown(c.genes.values, default_score(c.score, c.estimate))
+
+        return [(shown(p), shown(c) if c is not None else None) for p, c in self.search.session.pairs()]
+
+    async def pick(self, pair: int, side: str) -> None:
+        self.search.pick(pair, side)
+
+    async def select(self) -> None:
+        self.search.select()
+
+    async def reset(self) -> None:
+        self.search.reset()
+
+    async def add_case(self, pair: int, side: str, score: float) -> None:
+        self.search.add_case((pair, side), score)
+
+    async def add_genes(self, genes: tuple[int, ...], score: float) -> None:
+        self.search.add_suggestion(genes, score)
+
+    async def fast_forward(self) -> None:
+        self._since = self.search.generations
+        t0 = time.perf_counter()
+        await self.search.fast_forward(FORWARD)
+        self.forward_s.append(time.perf_counter() - t0)
+
+    async def suggestions(self) -> list[Shown]:
+        return [
+            Shown(s.genes.values, default_score(None, s.estimate)) for s in self.search.suggestions(since=self._since)
+        ]
+
+    async def progress(self) -> tuple[int, int]:
+        return self.search.session.generation, len(self.search.session.cases)
 
 
 @dataclass
@@ -100,384 +304,410 @@ class Run:
     user: int
     emotion: str
     method: str
+    seconds: float
     actions: int
+    looks: int
     generations: int
-    satisfied: bool
-    final_distance: float
     cases: int
-    found: tuple[int, ...] = ()
+    censored: bool
+    quality: float
+    """True distance of the kept design to the target at the stop."""
+    kept: tuple[int, ...]
+    counts: dict[str, float]
 
 
-@dataclass
 class Stall:
-    """The user's patience: after `STALL_GENERATIONS` generations whose best new child looked
-    no better than the best seen so far, the user presses [Reset] (allowed in both methods)."""
+    """[Reset] after `STALL` rounds in a row with nothing that looked better than the best so far."""
 
-    best_seen: float = np.inf
-    since: int = 0
+    def __init__(self) -> None:
+        self.best = np.inf
+        self.since = 0
 
     def stuck(self, seen: float) -> bool:
-        if seen < self.best_seen:
-            self.best_seen, self.since = seen, 0
+        if seen < self.best:
+            self.best, self.since = seen, 0
             return False
         self.since += 1
-        if self.since >= STALL_GENERATIONS:
-            self.since = 0
-            self.best_seen = np.inf
+        if self.since >= STALL:
+            self.best, self.since = np.inf, 0
             return True
         return False
 
 
-def make_users(count: int, seed: int) -> list[SimUser]:
-    root = np.random.default_rng(seed)
-    shipped = {e: np.asarray(DesignStore(include_defaults=True).load(e).genes.values, dtype=float) for e in EMOTIONS}
-    users = []
-    for u in range(count):
-        targets = {e: np.clip(shipped[e] + root.normal(0, TARGET_SD, DIMENSIONS), 0, 10) for e in EMOTIONS}
-        users.append(
-            SimUser(u, targets, float(root.uniform(NOISE_LOW, NOISE_HIGH)), np.random.default_rng(root.integers(2**63)))
-        )
-    return users
-
-
-class Closest:
-    """The closest design the user has had on screen (the true distance, for the stop rule)."""
+class Kept:
+    """The best-looking design so far: what the person keeps if time runs out."""
 
     def __init__(self) -> None:
-        self.distance = np.inf
+        self.perceived = np.inf
         self.genes: tuple[int, ...] = ()
 
-    def look(self, user: SimUser, session: DesignSession, emotion: str, side: str) -> float:
-        for i in range(session.size):
-            genes = session.candidate((i, side)).genes.values  # type: ignore[arg-type]
-            d = user.distance(genes, emotion)
-            if d < self.distance:
-                self.distance, self.genes = d, genes
-        return self.distance
+    def offer(self, genes: tuple[int, ...], perceived: float) -> None:
+        if perceived < self.perceived:
+            self.perceived, self.genes = perceived, genes
 
 
-def run_selecting_all(user: SimUser, emotion: str, session_seed: int) -> Run:
-    session = DesignSession(seed=session_seed)
-    stall = Stall()
-    actions = 0
-    closest = Closest()
-    best = closest.look(user, session, emotion, "parent")
-    generation = 0
-    while best > SATISFIED and generation < MAX_GENERATIONS:
-        session.evolve()
-        actions += 1
-        best = closest.look(user, session, emotion, "child")
-        if best <= SATISFIED:
-            break
-        picks = {}
-        seen = np.inf
-        for i, (parent, child) in enumerate(session.pairs()):
-            assert child is not None
-            dp = user.perceived(parent.genes.values, emotion)
-            dc = user.perceived(child.genes.values, emotion)
-            picks[i] = "child" if dc <= dp else "parent"
-            actions += 1
-            seen = min(seen, dc)
-        session.select(picks)
-        actions += 1
-        generation += 1
-        best = closest.look(user, session, emotion, "parent")
-        if stall.stuck(seen):
-            session.reset()
-            actions += 1
-    return Run(user.user, emotion, "selecting_all", actions, generation, best <= SATISFIED, best, 0, closest.genes)
-
-
-def run_fusion(user: SimUser, emotion: str, session_seed: int) -> Run:
-    session = DesignSession(seed=session_seed, cases=CaseBase(DIMENSIONS))
-    stall = Stall()
-    actions = 0
-    closest = Closest()
-    best = closest.look(user, session, emotion, "parent")
-    best_case_score = -np.inf
-    generation = 0
-    while best > SATISFIED and generation < MAX_GENERATIONS:
-        session.evolve()
-        actions += 1
-        best = closest.look(user, session, emotion, "child")
-        if best <= SATISFIED:
-            break
-        picks = {}
-        top: tuple[float, int] | None = None
-        for i, (parent, child) in enumerate(session.pairs()):
-            assert child is not None
-            dp = user.perceived(parent.genes.values, emotion)
-            dc = user.perceived(child.genes.values, emotion)
-            if abs(dp - dc) > CLEAR_MARGIN * max(dp, dc):
-                picks[i] = "child" if dc < dp else "parent"
-                actions += 1
-            if top is None or dc < top[0]:
-                top = (dc, i)
-        if top is not None:
-            score = user.score_of(top[0])
-            if score > best_case_score + ADD_MARGIN:
-                session.add_case((top[1], "child"), score)
-                best_case_score = score
-                actions += 2
-        session.select(picks)
-        actions += 1
-        generation += 1
-        best = closest.look(user, session, emotion, "parent")
-        if stall.stuck(top[0] if top is not None else np.inf):
-            session.reset()
-            actions += 1
+async def _finish(
+    user: SimUser, emotion: str, method: str, ui: DesignUI, clock: UserTime, kept: Kept, censored: bool
+) -> Run:
+    generations, cases = await ui.progress()
     return Run(
-        user.user, emotion, "fusion", actions, generation, best <= SATISFIED, best, len(session.cases), closest.genes
+        user.user,
+        emotion,
+        method,
+        round(clock.seconds, 3),
+        clock.actions,
+        int(clock.counts.get("look", 0)),
+        generations,
+        cases,
+        censored,
+        user.distance(kept.genes),
+        kept.genes,
+        dict(clock.counts),
     )
 
 
-def study(users: int, seed: int, *, show: Callable[[str], None]) -> list[Run]:
+async def selecting_all(user: SimUser, emotion: str, ui: DesignUI) -> Run:
+    clock, kept, stall = UserTime(), Kept(), Stall()
+    while clock.seconds < CAP_S:
+        await ui.evolve()
+        clock.do("button")
+        seen = np.inf
+        for i, (parent, child) in enumerate(await ui.pairs()):
+            assert child is not None
+            clock.do("look")
+            dp, dc = user.perceive(parent.genes), user.perceive(child.genes)
+            for cand, d in ((parent, dp), (child, dc)):
+                kept.offer(cand.genes, d)
+                if user.satisfied(cand.genes, d, clock):
+                    kept.genes = cand.genes
+                    return await _finish(user, emotion, "selecting_all", ui, clock, kept, False)
+            await ui.pick(i, "child" if dc <= dp else "parent")
+            clock.do("pick")
+            seen = min(seen, dc)
+        await ui.select()
+        clock.do("button")
+        if stall.stuck(seen):
+            await ui.reset()
+            clock.do("button")
+    return await _finish(user, emotion, "selecting_all", ui, clock, kept, True)
+
+
+async def fusion(user: SimUser, emotion: str, ui: DesignUI) -> Run:
+    """Fig. 46: the person seeds the case base, then lets the search run and judges its suggestions."""
+    clock, kept, stall = UserTime(), Kept(), Stall()
+
+    def look(genes: tuple[int, ...]) -> tuple[float, bool]:
+        d = user.perceive(genes)
+        kept.offer(genes, d)
+        done = user.satisfied(genes, d, clock)
+        if done:
+            kept.genes = genes
+        return d, done
+
+    await ui.evolve()
+    clock.do("button")
+    first: tuple[float, int, str, Shown] | None = None
+    for i, (parent, child) in enumerate(await ui.pairs()):
+        assert child is not None
+        clock.do("look")
+        for side, cand in (("parent", parent), ("child", child)):
+            d, stop = look(cand.genes)
+            if stop:
+                return await _finish(user, emotion, "fusion", ui, clock, kept, False)
+            if first is None or d < first[0]:
+                first = (d, i, side, cand)
+    assert first is not None
+    best_score = user.score_of(first[0])
+    await ui.add_case(first[1], first[2], best_score)
+    clock.add_case(first[3].default_score, best_score)
+    best_genes = first[3].genes
+    while clock.seconds < CAP_S:
+        await ui.fast_forward()
+        clock.do("button")
+        clock.wait(FORWARD_R_S)
+        seen = np.inf
+        top: tuple[float, Shown, float] | None = None
+        suggestions = (await ui.suggestions())[:LOOKS]
+        if not suggestions:
+            # nothing new: the population has settled on the best case; start it afresh
+            await ui.reset()
+            clock.do("button")
+            continue
+        for suggestion in suggestions:
+            # the suggestion is shown next to the best case: one look compares the two afresh
+            clock.do("look")
+            d, stop = look(suggestion.genes)
+            if stop:
+                return await _finish(user, emotion, "fusion", ui, clock, kept, False)
+            best_now = user.perceive(best_genes)
+            seen = min(seen, d)
+            if d < best_now and (top is None or d - best_now < top[0]):
+                top = (d - best_now, suggestion, d)
+        if top is not None and CHECK_TWICE:
+            # before changing the case base the person looks at the two again
+            clock.do("look")
+            if user.perceive(top[1].genes) >= user.perceive(best_genes):
+                top = None
+        if top is not None:
+            # it looked better than the best case, so it scores higher: the person keeps their
+            # scale consistent with what they just compared
+            best_score = min(10.0, max(user.score_of(top[2]), best_score + SCORE_GRID))
+            await ui.add_genes(top[1].genes, best_score)
+            clock.add_case(top[1].default_score, best_score)
+            best_genes = top[1].genes
+        if stall.stuck(seen):
+            await ui.reset()
+            clock.do("button")
+    return await _finish(user, emotion, "fusion", ui, clock, kept, True)
+
+
+def make_users(model: UserModel, count: int, seed: int) -> list[SimUser]:
+    """The same targets for every model (from `seed`); the noise level per user from the model."""
+    root = np.random.default_rng(seed)
+    store = DesignStore(include_defaults=True)
+    shipped = {e: np.asarray(store.load(e).genes.values, dtype=float) for e in EMOTIONS}
+    users = []
+    for u in range(count):
+        targets = {e: np.clip(shipped[e] + root.normal(0, TARGET_SD, DIMENSIONS), 0, 10) for e in EMOTIONS}
+        level = root.uniform()
+        users.append(SimUser(u, model, targets, float(model.low + level * (model.high - model.low))))
+    return users
+
+
+def study(model: UserModel, users: int, seed: int, *, show: Callable[[str], None]) -> tuple[list[Run], list[float]]:
     runs: list[Run] = []
-    population = make_users(users, seed)
-    total = len(population) * len(EMOTIONS)
-    done = 0
+    forward_s: list[float] = []
+    population = make_users(model, users, seed)
     started = time.monotonic()
     for user in population:
-        for k, emotion in enumerate(EMOTIONS):
-            session_seed = seed * 100_000 + user.user * 10 + k
-            # each run gets its own perception noise stream, so changing one method's model
-            # leaves the other's runs exactly as they were
-            user.rng = np.random.default_rng([seed, user.user, k, 0])
-            a = run_selecting_all(user, emotion, session_seed)
-            user.rng = np.random.default_rng([seed, user.user, k, 1])
-            b = run_fusion(user, emotion, session_seed)
+        for k in range(len(EMOTIONS)):
+            a, b = asyncio.run(both_arms(user, k, seed, forward_s=forward_s))
             runs += [a, b]
-            done += 1
-            show(
-                f"[{done}/{total}] user {user.user:2d} {emotion:8s}: selecting all {a.actions:4d} actions "
-                f"({a.generations} gen), fusion {b.actions:4d} actions ({b.generations} gen, {b.cases} cases) "
-                f"[{time.monotonic() - started:.0f} s]"
-            )
-    return runs
-
-
-def summarize(runs: list[Run]) -> dict[str, object]:
-    def per_user(method: str, field: str) -> np.ndarray:
-        users = sorted({r.user for r in runs})
-        return np.array(
-            [np.mean([getattr(r, field) for r in runs if r.user == u and r.method == method]) for u in users]
+        show(
+            f"[{model.name} {user.user + 1}/{len(population)}] selecting all "
+            f"{np.mean([r.seconds for r in runs[-6::2]]):6.0f} s, fusion {np.mean([r.seconds for r in runs[-5::2]]):6.0f} s "
+            f"[{time.monotonic() - started:.0f} s]"
         )
+    return runs, forward_s
 
-    sa, fu = per_user("selecting_all", "actions"), per_user("fusion", "actions")
-    sa_g, fu_g = per_user("selecting_all", "generations"), per_user("fusion", "generations")
-    test = stats.ttest_rel(sa, fu)
-    by_emotion = {
-        e: {
-            m: float(np.mean([r.actions for r in runs if r.emotion == e and r.method == m]))
-            for m in ("selecting_all", "fusion")
-        }
-        for e in EMOTIONS
-    }
+
+def session_seed(seed: int, user: int, emotion_index: int) -> int:
+    return seed * 100_000 + user * 10 + emotion_index
+
+
+async def both_arms(
+    user: SimUser,
+    emotion_index: int,
+    seed: int,
+    *,
+    forward_s: list[float] | None = None,
+    make_ui: Callable[[int], Awaitable[DesignUI]] | None = None,
+) -> tuple[Run, Run]:
+    """One user designs one emotion with each method: the same start, separate noise streams."""
+    emotion = EMOTIONS[emotion_index]
+
+    async def engine(session: int) -> DesignUI:
+        return EngineUI(session, forward_s=forward_s)
+
+    factory = make_ui or engine
+    start = session_seed(seed, user.user, emotion_index)
+    user.begin(emotion, np.random.default_rng([seed, user.user, emotion_index, 0]))
+    a = await selecting_all(user, emotion, await factory(start))
+    user.begin(emotion, np.random.default_rng([seed, user.user, emotion_index, 1]))
+    b = await fusion(user, emotion, await factory(start))
+    return a, b
+
+
+METHODS = ("selecting_all", "fusion")
+
+
+def per_user(runs: list[Run], method: str, key: str) -> np.ndarray:
+    users = sorted({r.user for r in runs})
+    return np.array(
+        [np.mean([float(getattr(r, key)) for r in runs if r.user == u and r.method == method]) for u in users]
+    )
+
+
+def _wilcoxon(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    if np.allclose(a, b):
+        return 0.0, 1.0
+    result = stats.wilcoxon(a, b, alternative="two-sided")
+    return float(result.statistic), float(result.pvalue)
+
+
+def _bootstrap_mean_ci(x: np.ndarray, *, rounds: int = 5000, seed: int = 0) -> list[float]:
+    rng = np.random.default_rng(seed)
+    means = rng.choice(x, (rounds, len(x))).mean(axis=1)
+    return [float(v) for v in np.percentile(means, [2.5, 97.5])]
+
+
+def summarize(model: UserModel, runs: list[Run], forward_s: list[float]) -> dict[str, object]:
+    sa, fu = per_user(runs, "selecting_all", "seconds"), per_user(runs, "fusion", "seconds")
+    sa_a, fu_a = per_user(runs, "selecting_all", "actions"), per_user(runs, "fusion", "actions")
+    sa_q, fu_q = per_user(runs, "selecting_all", "quality"), per_user(runs, "fusion", "quality")
+    w, p = _wilcoxon(sa, fu)
+    _, pq = _wilcoxon(sa_q, fu_q)
+    diff_q = fu_q - sa_q
     return {
+        "model": model.name,
+        "about": model.about,
+        "parameters": asdict(model),
         "users": len(sa),
-        "emotions": list(EMOTIONS),
-        "selecting_all_actions": float(sa.mean()),
-        "fusion_actions": float(fu.mean()),
-        "ratio": float(sa.mean() / fu.mean()),
-        "selecting_all_generations": float(sa_g.mean()),
-        "fusion_generations": float(fu_g.mean()),
-        "t": float(test.statistic),
-        "df": int(len(sa) - 1),
-        "p_value": float(test.pvalue),
-        "unsatisfied": {
-            m: sum(1 for r in runs if r.method == m and not r.satisfied) for m in ("selecting_all", "fusion")
+        "runs_per_arm": len(runs) // 2,
+        "selecting_all_seconds": float(sa.mean()),
+        "fusion_seconds": float(fu.mean()),
+        "ratio_seconds": float(sa.mean() / fu.mean()),
+        "selecting_all_actions": float(sa_a.mean()),
+        "fusion_actions": float(fu_a.mean()),
+        "ratio_actions": float(sa_a.mean() / fu_a.mean()),
+        "per_user_ratio_seconds_median": float(np.median(sa / fu)),
+        "wilcoxon_w": w,
+        "p_value": p,
+        "quality": {m: float(q.mean()) for m, q in zip(METHODS, (sa_q, fu_q), strict=True)},
+        "quality_difference": {
+            "fusion_minus_selecting_all": float(diff_q.mean()),
+            "ci95": _bootstrap_mean_ci(diff_q),
+            "wilcoxon_p": pq,
         },
-        "by_emotion_actions": by_emotion,
-        "fusion_mean_cases": float(np.mean([r.cases for r in runs if r.method == "fusion"])),
-        "model": {
-            "target_sd": TARGET_SD,
-            "motion_weight": MOTION_WEIGHT,
-            "noise": [NOISE_LOW, NOISE_HIGH],
-            "satisfied_within": SATISFIED,
-            "max_generations": MAX_GENERATIONS,
-            "clear_margin": CLEAR_MARGIN,
-            "add_margin": ADD_MARGIN,
-            "stall_generations": STALL_GENERATIONS,
+        "censored": {m: sum(1 for r in runs if r.method == m and r.censored) for m in METHODS},
+        "looks": {m: float(per_user(runs, m, "looks").mean()) for m in METHODS},
+        "generations": {m: float(per_user(runs, m, "generations").mean()) for m in METHODS},
+        "fusion_cases": float(per_user(runs, "fusion", "cases").mean()),
+        "by_emotion_seconds": {
+            e: {m: float(np.mean([r.seconds for r in runs if r.emotion == e and r.method == m])) for m in METHODS}
+            for e in EMOTIONS
         },
+        "fast_forward_wall_s_median": float(np.median(forward_s)) if forward_s else None,
+        "fast_forward_wall_s_max": float(np.max(forward_s)) if forward_s else None,
+        "goal_met": bool(sa.mean() / fu.mean() >= 3.0 and pq > 0.05),
     }
 
 
-def draw(runs: list[Run], summary: dict[str, object], path: Path) -> None:
+def draw(results: dict[str, tuple[list[Run], dict[str, object]]], path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    users = sorted({r.user for r in runs})
-    sa = [np.mean([r.actions for r in runs if r.user == u and r.method == "selecting_all"]) for u in users]
-    fu = [np.mean([r.actions for r in runs if r.user == u and r.method == "fusion"]) for u in users]
-    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.6), gridspec_kw={"width_ratios": [1, 1.4]})
+    names = list(results)
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.8), gridspec_kw={"width_ratios": [1, 1.3, 1.1]})
+    first_runs, first = results[names[0]]
+    sa, fu = per_user(first_runs, "selecting_all", "seconds"), per_user(first_runs, "fusion", "seconds")
+    ax = axes[0]
     for a, b in zip(sa, fu, strict=True):
-        left.plot([0, 1], [a, b], color="#999999", lw=0.8, alpha=0.7)
-    left.scatter([0] * len(sa), sa, color="#c0392b", zorder=3, label="selecting all")
-    left.scatter([1] * len(fu), fu, color="#2471a3", zorder=3, label="fusion")
-    left.set_xticks([0, 1], ["selecting all", "fusion"])
-    left.set_xlim(-0.4, 1.4)
-    left.set_ylabel("user actions until satisfied (mean of 3 emotions)")
-    left.set_title(
-        f"per user (n={len(users)}): {summary['selecting_all_actions']:.0f} vs {summary['fusion_actions']:.0f}, "
-        f"ratio {summary['ratio']:.2f}\npaired t({summary['df']}) = {summary['t']:.2f}, p = {summary['p_value']:.1e}",
-        fontsize=10,
+        ax.plot([0, 1], [a, b], color="#999999", lw=0.8, alpha=0.7)
+    ax.scatter([0] * len(sa), sa, color="#c0392b", zorder=3)
+    ax.scatter([1] * len(fu), fu, color="#2471a3", zorder=3)
+    ax.set_xticks([0, 1], ["selecting all", "fusion (Fig. 46)"])
+    ax.set_xlim(-0.4, 1.4)
+    ax.set_yscale("log")
+    ax.set_ylabel("user time per design, s (KLM; mean of 3 emotions)")
+    ax.set_title(
+        f"{names[0]} model, n = {first['users']} users: {first['selecting_all_seconds']:.0f} s vs "
+        f"{first['fusion_seconds']:.0f} s\nratio {first['ratio_seconds']:.2f}, Wilcoxon p = {first['p_value']:.1e}",
+        fontsize=9,
     )
-    data, labels, colors = [], [], []
-    for e in EMOTIONS:
-        for m, c in (("selecting_all", "#c0392b"), ("fusion", "#2471a3")):
-            data.append([r.actions for r in runs if r.emotion == e and r.method == m])
-            labels.append(f"{e}\n{'all' if m == 'selecting_all' else 'fusion'}")
-            colors.append(c)
-    box = right.boxplot(data, patch_artist=True, widths=0.6)
-    for patch, c in zip(box["boxes"], colors, strict=True):
-        patch.set_facecolor(c)
-        patch.set_alpha(0.45)
-    right.set_xticks(range(1, len(labels) + 1), labels, fontsize=8)
-    right.set_ylabel("user actions per design")
-    right.set_title("distribution per emotion and method (simulated users)", fontsize=10)
-    fig.suptitle("IEC study (thesis 6.4) replicated with simulated users on babi.design", fontsize=11)
+    ax = axes[1]
+    x = np.arange(len(names))
+    sec = [[results[n][1][f"{m}_seconds"] for n in names] for m in METHODS]
+    ax.bar(x - 0.2, sec[0], 0.4, color="#c0392b", alpha=0.7, label="selecting all")
+    ax.bar(x + 0.2, sec[1], 0.4, color="#2471a3", alpha=0.7, label="fusion")
+    for i, n in enumerate(names):
+        ax.text(i, max(sec[0][i], sec[1][i]) * 1.03, f"{results[n][1]['ratio_seconds']:.1f}x", ha="center", fontsize=9)
+    ax.axhline(264, color="#c0392b", ls=":", lw=1)
+    ax.axhline(90, color="#2471a3", ls=":", lw=1)
+    ax.text(len(names) - 0.5, 264, "thesis 264 s", color="#c0392b", fontsize=7, va="bottom", ha="right")
+    ax.text(len(names) - 0.5, 90, "thesis 90 s", color="#2471a3", fontsize=7, va="bottom", ha="right")
+    ax.set_xticks(x, names, fontsize=8)
+    ax.set_ylabel("mean user time per design, s")
+    ax.set_title("user models: time (ratio selecting all / fusion)", fontsize=9)
+    ax.legend(fontsize=8)
+    ax = axes[2]
+    for k, (m, c) in enumerate((("selecting_all", "#c0392b"), ("fusion", "#2471a3"))):
+        data = [[r.quality for r in results[n][0] if r.method == m] for n in names]
+        box = ax.boxplot(data, positions=x + (k - 0.5) * 0.4, widths=0.35, patch_artist=True, showfliers=False)
+        for patch in box["boxes"]:
+            patch.set_facecolor(c)
+            patch.set_alpha(0.45)
+    ax.axhline(SATISFIED, color="#555555", ls="--", lw=0.8)
+    ax.set_xticks(x, names, fontsize=8)
+    ax.set_ylabel("true distance of the kept design at the stop")
+    ax.set_title(f"final quality (lower is better; dashed: the person's threshold {SATISFIED:g})", fontsize=9)
+    fig.suptitle("thesis 6.4 with simulated users on babi.design: time by the Keystroke-Level Model", fontsize=11)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
-def draw_designs(runs: list[Run], user: SimUser, path: Path, *, show: Callable[[str], None]) -> bool:
-    """Like thesis Figs. 66-68: per emotion, user 0's hidden target and what each method found.
-
-    Faces are babi's own SVGs rasterized with `rsvg-convert` (librsvg2-bin); without it, skip.
-    """
-    import shutil
-    import subprocess
-    import tempfile
-
-    if shutil.which("rsvg-convert") is None:
-        show("rsvg-convert not found (apt-get install librsvg2-bin): skipping the face figure")
-        return False
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.image as mpimg
-    import matplotlib.pyplot as plt
-
-    from babi.design.face import face_svg
-
-    columns = [("target (hidden)", None), ("selecting all", "selecting_all"), ("fusion", "fusion")]
-    fig, axes = plt.subplots(len(EMOTIONS), len(columns), figsize=(7.5, 2.7 * len(EMOTIONS)))
-    with tempfile.TemporaryDirectory() as tmp:
-        for row, emotion in enumerate(EMOTIONS):
-            for col, (title, method) in enumerate(columns):
-                if method is None:
-                    genes = tuple(round(v) for v in user.targets[emotion])
-                    label = f"{emotion}: {title}"
-                else:
-                    run = next(r for r in runs if r.user == user.user and r.emotion == emotion and r.method == method)
-                    genes = run.found
-                    label = f"{title}: {run.actions} actions"
-                svg, png = Path(tmp) / "f.svg", Path(tmp) / "f.png"
-                svg.write_text(face_svg(list(genes)))
-                subprocess.run(["rsvg-convert", str(svg), "-o", str(png)], check=True)
-                ax = axes[row][col]
-                ax.imshow(mpimg.imread(png))
-                ax.set_axis_off()
-                ax.set_title(f"{label}\n{{{','.join(map(str, genes[6:]))}}}", fontsize=8)
-    fig.suptitle("simulated user 0: target and found designs (p7..p10 in braces)", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return True
-
-
-def draw_motion(genes: tuple[int, ...], path: Path, *, frames: int = 6) -> None:
-    """Like thesis Fig. 69: the body wireframe at moments of a found design's motion."""
-    import subprocess
-    import tempfile
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.image as mpimg
-    import matplotlib.pyplot as plt
-
-    from babi.design.genes import Genes, motion_from_genes
-    from babi.design.wireframe import pose_frames, wireframe_svg
-
-    motion = motion_from_genes(Genes(tuple(genes)), "anger")
-    poses = pose_frames(motion.timeline(), fps=50)
-    picks = [poses[round(k * (len(poses) - 1) / (frames - 1))] for k in range(frames)]
-    fig, axes = plt.subplots(1, frames, figsize=(2.2 * frames, 2.6))
-    with tempfile.TemporaryDirectory() as tmp:
-        for ax, (t_ms, lower, upper) in zip(axes, picks, strict=True):
-            svg, png = Path(tmp) / "w.svg", Path(tmp) / "w.png"
-            svg.write_text(wireframe_svg(lower, upper, yaw=-55, pitch=15))
-            subprocess.run(["rsvg-convert", str(svg), "-o", str(png)], check=True)
-            ax.imshow(mpimg.imread(png))
-            ax.set_axis_off()
-            ax.set_title(f"t = {t_ms / 1000:.2f} s", fontsize=8)
-    fig.suptitle(
-        f"motion of the found anger design, p7..p10 = {{{','.join(map(str, genes[6:]))}}} (wireframe, 32 lines, 122 vertices)",
-        fontsize=9,
-    )
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--users", type=int, default=30)
-    parser.add_argument("--seed", type=int, default=2021)
-    parser.add_argument("--de-seeds", type=int, default=25, help="seeds for the DE-vs-scipy sanity part (0 skips it)")
+    parser.add_argument("--seed", type=int, default=DEFAULT_SEED, help=f"users' seed (tuning used {TUNING_SEED})")
+    parser.add_argument("--models", default=",".join(m.name for m in MODELS), help="comma-separated user models")
     parser.add_argument("--png", type=Path, default=PNG)
+    parser.add_argument("--no-png", action="store_true")
     parser.add_argument("--json", action="store_true", help="print one JSON object (progress goes to stderr)")
-    parser.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="change a user-model constant for a sensitivity run, e.g. --set STALL_GENERATIONS=1000",
-    )
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="change a constant")
     args = parser.parse_args(argv)
-    show = lambda s: print(s, file=sys.stderr, flush=True)  # noqa: E731
+    if args.users < 2:
+        parser.error("--users must be at least 2 (a paired test)")
     for item in args.set:
         name, _, value = item.partition("=")
         if name not in TUNABLE:
-            parser.error(f"--set {item}: not a model constant (choose from {', '.join(TUNABLE)})")
+            parser.error(f"--set {item}: not a constant (choose from {', '.join(TUNABLE)})")
         globals()[name] = type(globals()[name])(value)
+    by_name = {m.name: m for m in MODELS}
+    chosen = [n.strip() for n in args.models.split(",") if n.strip()]
+    unknown = [n for n in chosen if n not in by_name]
+    if unknown:
+        parser.error(f"--models: unknown {', '.join(unknown)} (known: {', '.join(by_name)})")
 
-    runs = study(args.users, args.seed, show=show)
-    summary = summarize(runs)
-    if args.de_seeds > 0:
-        sys.path.insert(0, str(Path(__file__).resolve().parent))
-        import de_sanity
+    def show(line: str) -> None:
+        print(line, file=sys.stderr, flush=True)
 
-        show(f"DE sanity against scipy, {args.de_seeds} seeds ...")
-        sanity = de_sanity.compare(args.de_seeds, show=show)
-        summary["de_vs_scipy"] = {name: c.ratio for name, c in sanity.items()}
-        summary["de_vs_scipy_detail"] = {name: c.summary() for name, c in sanity.items()}
-    draw(runs, summary, args.png)
-    summary["png"] = str(args.png)
-    designs_png = args.png.with_name("face_iec_designs.png")
-    if draw_designs(runs, make_users(1, args.seed)[0], designs_png, show=show):
-        summary["designs_png"] = str(designs_png)
-        motion_png = args.png.with_name("wireframe_iec_anger_motion.png")
-        found = next(r for r in runs if r.user == 0 and r.emotion == "anger" and r.method == "fusion").found
-        draw_motion(found, motion_png)
-        summary["motion_png"] = str(motion_png)
+    started = time.monotonic()
+    results: dict[str, tuple[list[Run], dict[str, object]]] = {}
+    for name in chosen:
+        runs, forward_s = study(by_name[name], args.users, args.seed, show=show)
+        results[name] = (runs, summarize(by_name[name], runs, forward_s))
+    models = [summary for _, summary in results.values()]
+    head = models[0]
+    out: dict[str, object] = {
+        **{k: head[k] for k in ("selecting_all_seconds", "fusion_seconds", "ratio_seconds", "ratio_actions")},
+        "p_value": head["p_value"],
+        "quality": head["quality"],
+        "censored": head["censored"],
+        "primary_model": head["model"],
+        "models": models,
+        "goal_met_every_model": all(bool(m["goal_met"]) for m in models),
+        "seed": args.seed,
+        "tuning_seed": TUNING_SEED,
+        "users": args.users,
+        "constants": {k: globals()[k] for k in TUNABLE} | {"FORWARD_R_S": FORWARD_R_S},
+        "klm_seconds": KLM_S,
+        "action_operators": {**ACTION_OPERATORS, "add_case": ADD_CASE_OPERATORS},
+        "wall_s": round(time.monotonic() - started, 1),
+    }
+    if not args.no_png:
+        draw(results, args.png)
+        out["png"] = str(args.png)
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print(json.dumps(out, indent=2))
     else:
         print(
-            f"selecting all: {summary['selecting_all_actions']:.1f} actions, {summary['selecting_all_generations']:.1f} generations\n"
-            f"fusion:        {summary['fusion_actions']:.1f} actions, {summary['fusion_generations']:.1f} generations\n"
-            f"ratio {summary['ratio']:.2f} (thesis: 264 s / 90 s = 2.9), paired t({summary['df']}) = {summary['t']:.2f}, "
-            f"p = {summary['p_value']:.2e}; unsatisfied runs {summary['unsatisfied']}"
+            f"{'model':13s} {'sel.all s':>9s} {'fusion s':>9s} {'ratio':>6s} {'act.ratio':>9s} {'Wilcoxon p':>10s} "
+            f"{'quality sa/fu':>14s} {'q p':>6s} {'censored':>9s}"
         )
-        if "de_vs_scipy" in summary:
-            print(f"DE vs scipy (ours / scipy): {summary['de_vs_scipy']}")
-        print(f"figure: {args.png}")
+        for m in models:
+            q, c = m["quality"], m["censored"]
+            print(
+                f"{m['model']:13s} {m['selecting_all_seconds']:9.0f} {m['fusion_seconds']:9.0f} "
+                f"{m['ratio_seconds']:6.2f} {m['ratio_actions']:9.2f} {m['p_value']:10.2e} "
+                f"{q['selecting_all']:6.2f}/{q['fusion']:<7.2f} {m['quality_difference']['wilcoxon_p']:6.2f} "  # type: ignore[index]
+                f"{c['selecting_all']:>4d}/{c['fusion']:<4d}"  # type: ignore[index]
+            )
+        print(f"users {args.users} (seed {args.seed}), wall {out['wall_s']} s")
     return 0
 
 

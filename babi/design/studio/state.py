@@ -263,8 +263,8 @@ def _candidate(c: Candidate) -> dict[str, Any]:
         "side": c.slot.side,
         "genes": list(c.genes.values),
         "score": c.score,
-        "estimate": None if c.estimate is None else round(c.estimate, 4),
-        "fitness": None if c.fitness is None else round(c.fitness, 4),
+        "estimate": c.estimate,
+        "fitness": c.fitness,
     }
 
 

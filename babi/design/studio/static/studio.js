@@ -90,6 +90,8 @@ function tile(candidate, pick) {
   div.dataset.pair = candidate.pair;
   div.dataset.side = candidate.side;
   div.dataset.genes = candidate.genes.join(",");
+  div.dataset.score = candidate.score ?? "";
+  div.dataset.estimate = candidate.estimate ?? "";
   if (pick === candidate.side) div.classList.add("picked");
   if (selected && selected.source === candidate.side && selected.pair === candidate.pair) div.classList.add("selected");
   const box = document.createElement("input");
@@ -136,6 +138,7 @@ function renderSuggestions(s) {
     const div = document.createElement("div");
     div.className = "suggestion";
     div.dataset.genes = sug.genes.join(",");
+    div.dataset.estimate = sug.estimate;
     if (selected && selected.source === "suggestion" && selected.genes.join(",") === div.dataset.genes) div.classList.add("selected");
     div.innerHTML = faceSvg(sug.genes, { size: 44 }) + `<span>est ${fmt(sug.estimate)} <span class="genes">${sug.genes.join(",")}</span></span>`;
     div.addEventListener("click", () => choose({ source: "suggestion", genes: sug.genes, score: null, estimate: sug.estimate }));
@@ -248,10 +251,17 @@ function refreshSelection(s) {
 
 function setEditor(genes, score, estimate) {
   editGenes = genes.slice();
-  editScore = score ?? (estimate === null || estimate === undefined ? 5 : Math.round(estimate * 2) / 2);
+  editScore = defaultScore(score, estimate);
   scoreTouched = false;
   geneTouched = false;
   renderEditors();
+}
+
+// What the score editor starts at: the candidate's score, else its estimate on the 0.5 grid.
+function defaultScore(score, estimate) {
+  if (score !== null && score !== undefined) return score;
+  if (estimate === null || estimate === undefined) return 5;
+  return Math.floor(estimate / 0.5 + 0.5) * 0.5;
 }
 
 function choose(candidate, redraw = true) {
