@@ -96,12 +96,12 @@ class AutoSearch:
     def __init__(
         self,
         session: DesignSession,
-        config: SearchConfig = SearchConfig(),
+        config: SearchConfig | None = None,
         *,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.session = session
-        self.config = config
+        self.config = config or SearchConfig()
         self.picks: dict[int, Side] = {}
         self.generations = 0
         """Generations the search ran (not the person's)."""
@@ -221,11 +221,11 @@ class AutoSearch:
             return False
         if s.children is None:
             s.evolve(by="search")
-        self._remember(s.pairs())
+        self._remember()
         s.select(dict(self.picks), by="search")
         self.picks.clear()
         s.evolve(by="search")
-        self._remember(s.pairs())
+        self._remember()
         self.generations += 1
         self._last_step = self._clock()
         self._notify("generation")
@@ -263,7 +263,7 @@ class AutoSearch:
         self._took_over()
         self.picks.clear()
         out = self.session.evolve()
-        self._remember(self.session.pairs())
+        self._remember()
         self._changed("operation")
         return out
 
@@ -357,14 +357,14 @@ class AutoSearch:
             return None if after is None else max(0.0, self._last_user + after - now)
         return max(0.0, self._last_step + self.config.pace_s - now)
 
-    def _remember(self, pairs: Sequence[tuple[Candidate, Candidate | None]]) -> None:
-        for parent, child in pairs:
-            for c in (parent, child):
-                if c is None or c.genes.values in self._found:
-                    continue
-                self._found[c.genes.values] = self.generations
-                if len(self._found) > self.config.memory:
-                    self._found.popitem(last=False)
+    def _remember(self) -> None:
+        for row in self.session.shown():
+            genes = tuple(int(v) for v in row)
+            if genes in self._found:
+                continue
+            self._found[genes] = self.generations
+            if len(self._found) > self.config.memory:
+                self._found.popitem(last=False)
 
     def _changed(self, what: str) -> None:
         self._wake.set()

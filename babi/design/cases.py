@@ -88,6 +88,20 @@ def estimate_score(candidate: Sequence[float], cases: Sequence[Case], dmax: floa
     return factor * score
 
 
+def estimate_scores(candidates: np.ndarray, cases: Sequence[Case], dmax: float) -> np.ndarray:
+    """Eq. 1 for many candidates (rows) at once; the same numbers as `estimate_score`."""
+    if not cases:
+        raise DesignError("no case to estimate from")
+    genes = np.asarray([case.genes for case in cases], dtype=float)
+    scores = np.asarray([case.score for case in cases], dtype=float)
+    d = np.sqrt(((np.asarray(candidates, dtype=float)[:, None, :] - genes[None, :, :]) ** 2).sum(axis=-1))
+    nearest = d.argmin(axis=1)
+    nearest_d = d[np.arange(len(d)), nearest]
+    if dmax <= 0.0:
+        return scores[nearest]
+    return np.maximum(0.0, (dmax - nearest_d) / dmax) * scores[nearest]
+
+
 class CaseBase(Sequence[Case]):
     """Cases in memory, saved to `path` (if given) after every change."""
 

@@ -102,6 +102,13 @@ class Genes:
         return cls(tuple(out))
 
     @classmethod
+    def trusted(cls, values: tuple[int, ...]) -> Genes:
+        """Without the checks, for values made in range by rounding and clipping (hot loops)."""
+        genes = object.__new__(cls)
+        object.__setattr__(genes, "values", values)
+        return genes
+
+    @classmethod
     def parse(cls, text: str) -> Genes:
         """``"5,5,5,5,8,3,2,4,2,4"`` (commas or spaces)."""
         parts = text.replace(",", " ").split()

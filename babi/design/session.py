@@ -27,7 +27,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from babi.design.cases import Case, CaseBase, check_score, max_distance
+from babi.design.cases import Case, CaseBase, check_score, estimate_scores, max_distance
 from babi.design.de import Bounds, DEConfig, initial_population, make_children, round_genes
 from babi.design.genes import DIMENSIONS, GENE_BOUNDS, Genes
 from babi.errors import DesignError
@@ -165,21 +165,35 @@ class DesignSession:
         return Candidate(s, tuple(float(v) for v in x), genes, score, estimate)
 
     def pairs(self) -> list[tuple[Candidate, Candidate | None]]:
-        dmax = self.dmax() if len(self.cases) else 0.0
-        return [
-            (
-                self.candidate((i, "parent"), dmax=dmax),
-                self.candidate((i, "child"), dmax=dmax) if self.children is not None else None,
+        """The 10 pairs on screen, estimated together (one dmax, one distance matrix)."""
+        shown = self.shown()
+        estimates: list[float | None] = [None] * len(shown)
+        if len(self.cases):
+            points = np.vstack([shown, np.asarray([c.genes for c in self.cases], dtype=float)])
+            estimates = list(estimate_scores(shown, self.cases, max_distance(points)))
+        vectors = self.parents if self.children is None else np.vstack([self.parents, self.children])
+        made = [
+            Candidate(
+                Slot(i % self.size, "parent" if i < self.size else "child"),
+                tuple(float(v) for v in x),
+                Genes.trusted(tuple(int(v) for v in g)),
+                (self.parent_scores if i < self.size else self.child_scores)[i % self.size],
+                estimates[i],
             )
-            for i in range(self.size)
+            for i, (x, g) in enumerate(zip(vectors, shown, strict=True))
         ]
+        children = made[self.size :] if self.children is not None else [None] * self.size
+        return list(zip(made[: self.size], children, strict=True))
 
     def dmax(self) -> float:
         """Largest distance among the rounded parents, children and cases (see cases.py)."""
-        shown = self.parents if self.children is None else np.vstack([self.parents, self.children])
-        rounded = np.clip(np.rint(shown), np.ceil(self.bounds.lo), np.floor(self.bounds.hi))
-        points: list[Sequence[float]] = [*rounded, *(c.genes for c in self.cases)]
+        points: list[Sequence[float]] = [*self.shown(), *(c.genes for c in self.cases)]
         return max_distance(points)
+
+    def shown(self) -> np.ndarray:
+        """The rounded parents (then children, if any), as the person sees them."""
+        x = self.parents if self.children is None else np.vstack([self.parents, self.children])
+        return np.clip(np.rint(x), np.ceil(self.bounds.lo), np.floor(self.bounds.hi))
 
     # --- the operations ----------------------------------------------------------------
 
