@@ -277,7 +277,7 @@ class AutoSearch:
         if side is None:
             self.picks.pop(pair, None)
         elif side in SIDES:
-            self.picks[pair] = side  # type: ignore[assignment]
+            self.picks[pair] = "parent" if side == "parent" else "child"
         else:
             raise DesignError(f"pick for pair {pair}: must be 'parent' or 'child', got {side!r}")
         self._changed("operation")

@@ -97,9 +97,9 @@ def estimate_scores(candidates: np.ndarray, cases: Sequence[Case], dmax: float) 
     d = np.sqrt(((np.asarray(candidates, dtype=float)[:, None, :] - genes[None, :, :]) ** 2).sum(axis=-1))
     nearest = d.argmin(axis=1)
     nearest_d = d[np.arange(len(d)), nearest]
-    if dmax <= 0.0:
-        return scores[nearest]
-    return np.maximum(0.0, (dmax - nearest_d) / dmax) * scores[nearest]
+    factor = np.ones(len(d)) if dmax <= 0.0 else np.maximum(0.0, (dmax - nearest_d) / dmax)
+    out: np.ndarray = factor * scores[nearest]
+    return out
 
 
 class CaseBase(Sequence[Case]):

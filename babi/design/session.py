@@ -193,7 +193,8 @@ class DesignSession:
     def shown(self) -> np.ndarray:
         """The rounded parents (then children, if any), as the person sees them."""
         x = self.parents if self.children is None else np.vstack([self.parents, self.children])
-        return np.clip(np.rint(x), np.ceil(self.bounds.lo), np.floor(self.bounds.hi))
+        out: np.ndarray = np.clip(np.rint(x), np.ceil(self.bounds.lo), np.floor(self.bounds.hi))
+        return out
 
     # --- the operations ----------------------------------------------------------------
 
