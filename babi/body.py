@@ -1,4 +1,5 @@
-"""The body as the rest of babi sees it: a motion library, a scheduler and a supervised link."""
+"""The body as the rest of babi sees it: a motion library, a scheduler, a supervised link and
+its form (open or closed, from the transform motions it finished)."""
 
 from __future__ import annotations
 
@@ -6,11 +7,12 @@ import random
 from typing import Any
 
 from babi.config import Config
-from babi.errors import ConfigError
+from babi.errors import ConfigError, MotionError
 from babi.events import EventBus
+from babi.form import BodyPosture
 from babi.link import Backoff, LinkSupervisor
-from babi.motions import MotionLibrary
-from babi.scheduler import MotionRun, MotionScheduler, Policy, SchedulerConfig
+from babi.motions import Motion, MotionLibrary
+from babi.scheduler import MotionRun, MotionScheduler, Outcome, Policy, SchedulerConfig
 from babi.speech.player import AudioPlayer
 from babi.tasks import Spawn, spawn_task
 from babi.transport import Transport
@@ -37,6 +39,7 @@ class Body:
         self.bus = bus
         self.scheduler = MotionScheduler(transport, bus=bus, player=player, config=scheduler_config, spawn=spawn)
         self.link = LinkSupervisor(transport, self.scheduler, bus, backoff=backoff, rng=rng, spawn=spawn)
+        self.posture = BodyPosture(bus)
 
     async def start(self) -> None:
         await self.scheduler.start()
@@ -46,6 +49,7 @@ class Body:
         try:
             await self.scheduler.close()
         finally:
+            self.posture.close()
             await self.link.close()
 
     @property
@@ -64,6 +68,17 @@ class Body:
     async def stop_motion(self) -> None:
         await self.scheduler.stop()
 
+    def is_open(self) -> bool:
+        """In the open form: the last transform motion that ended was an open that finished."""
+        return self.posture.is_open
+
+    async def play(self, motion: Motion) -> None:
+        """Play a motion that is not in the library (a design studio's candidate) to its end."""
+        run = await self.scheduler.play(motion, policy=Policy.QUEUE)
+        result = await run.wait()
+        if result.outcome is not Outcome.FINISHED:
+            raise MotionError(f"motion {motion.name} was aborted: {result.reason}")
+
     def status(self) -> dict[str, object]:
         current = self.scheduler.current
         status: dict[str, object] = {
@@ -71,6 +86,7 @@ class Body:
             "motion": current.motion.name if current else None,
             "queued": self.scheduler.queued,
             "last_code": str(self.scheduler.last_code) if self.scheduler.last_code else None,
+            "form": self.posture.state,
         }
         state = getattr(self.transport, "state", None)
         if callable(state):

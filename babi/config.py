@@ -397,9 +397,9 @@ class FaceConfig(Section):
     enabled: bool = True
     neutral: StrictStr = "pleasure"
     """Design shown when no answer carries an emotion."""
-    play_motion: bool = False
-    """After a chat answer with an emotion, play that design's motion if the body is idle.
-    Off by default: chatting alone should never move the body."""
+    play_motion: bool = True
+    """After a chat answer with an emotion, play that design's motion if the body is open,
+    connected and idle (never from closed: it would half open the body); false: never."""
     output: StrictStr = ""
     """Write the current face (SVG) here for a screen to show; empty: nowhere."""
     designs_dir: StrictStr = ""

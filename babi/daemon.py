@@ -34,7 +34,7 @@ from babi.languages import MultilingualMatcher
 from babi.motions import MotionLibrary
 from babi.notify import SystemdNotifier
 from babi.pipeline import BODY_NOT_CONNECTED, ChatStage, FaceStage, IntentStage, Replier, SpeechStage
-from babi.pipeline.announce import Announcer, BodyPosture, SkillHost
+from babi.pipeline.announce import Announcer, SkillHost
 from babi.pipeline.followup import FollowUps
 from babi.plugins import PluginManager
 from babi.speech.engines import create_player, create_speaker, start_speaker
@@ -44,6 +44,8 @@ from babi.tasks import TaskSupervisor
 from babi.transport import Transport
 
 if TYPE_CHECKING:
+    from aiohttp import web
+
     from babi.mqtt.bridge import MqttBridge
     from babi.voice.input import Ears, VoiceInput
     from babi.web.server import WebServer
@@ -180,9 +182,7 @@ class Daemon:
         self.tasks.spawn(self.intents.run(), "intents")
         if self.face is not None:
             self.tasks.spawn(self.face.run(), "face")
-        posture = BodyPosture(self.bus)
-        self._closers.append(_sync_closer(posture.close))
-        self.announcer = Announcer(self.speech, self.bus, self.body, posture)
+        self.announcer = Announcer(self.speech, self.bus, self.body, self.body.posture)
         await self._start_skills(chat)
         self.command_phrases = list(command_phrases(matcher.commands, config.voice.asr.lang))
         from babi.voice.input import Ears
@@ -541,6 +541,23 @@ class Daemon:
             if status is not None:
                 found[str(getattr(skill, "name", skill))] = status
         return found
+
+    def studio_app(self) -> web.Application:
+        """The design studio (thesis Fig. 48, `babi.design.studio`) on this daemon's body and face,
+        for the web server to mount at ``/design/``: candidates play on the daemon's body (only
+        when it is open), and a saved design shows and plays at once."""
+        from babi.design.store import DesignStore
+        from babi.design.studio import create_studio_app
+
+        if self.body is None:
+            raise BabiError("the daemon has not started: no body for the design studio")
+        face = self.face
+        return create_studio_app(
+            store=face.store if face is not None else DesignStore(self.config.face.designs_dir or None),
+            body=self.body,
+            work_dir=state_dir(self.config) / "design",
+            on_saved=face.design_saved if face is not None else None,
+        )
 
     # --- control requests -------------------------------------------------------------
 

@@ -1,28 +1,23 @@
-"""The body's form - closed, open or transforming - from its joints, for bodies that say and
-bodies that do not.
+"""The body's form - closed, open or transforming - for the parts that may only move it when open.
 
 A designed emotion motion swings the joints out of their open end stops and back into them
-(`babi.design.genes`), so it may only start in the open form; from closed it would leave the
-body half open. The emulator reports its joint angles. A real chip reports nothing (thesis
-3.4.3: six-character commands, no replies), so `ShadowBody` runs an emulator of the same
-calibration fed with every code babi sends (`CodeSent` on the bus), at the time it was sent:
-the joints as babi has driven them. A body that starts in another form than closed, or whose
-motors slip, fools the shadow; that is the price of a chip that cannot answer.
+(`babi.design.genes`), so it may only start in the open form: from closed it would leave the
+body half open. The chip reports nothing (thesis 3.4.3: six-character commands, no replies),
+so babi knows the form from the transform motions it finished (`BodyPosture`); the emulator
+also reports its joint angles (`form_of`).
 
-"Open" allows a small tolerance: codes arrive a few milliseconds late on a loaded host or a
-radio link, so the open motion's three 300 ms pulses (thesis Fig. 35) can end a degree short
-of the stop.
+"Open" by the angles allows a small tolerance: codes arrive a few milliseconds late on a
+loaded host or a radio link, so the open motion's three 300 ms pulses (thesis Fig. 35) can
+end a degree short of the stop.
 """
 
 from __future__ import annotations
 
-import asyncio
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
-from babi.events import CodeSent, Event, EventBus
+from babi.events import EventBus, MotionAborted, MotionFinished
 from firmware_emulator.body import BodyParams
-from firmware_emulator.emulator import Emulator
 
 OPEN_TOLERANCE_DEG = 2.0
 _PARAMS = BodyParams()
@@ -40,28 +35,32 @@ def form_of(state: Mapping[str, Any], *, tolerance_deg: float = OPEN_TOLERANCE_D
     return "transforming"
 
 
-class ShadowBody:
-    """An emulator driven by the codes babi sends, standing in for a body that cannot report."""
+class BodyPosture:
+    """Open or closed, by the last transform motion that ran to its end.
 
-    def __init__(self, bus: EventBus, *, clock: Callable[[], float] | None = None) -> None:
-        self._clock = clock
-        self._t0: float | None = None
-        self.emulator = Emulator(watchdog_s=0.0)
-        self._unsubscribe = bus.add_listener(self._on_code, CodeSent)
+    The body starts closed (thesis 4.2: "at the beginning, BaBi is a rectangular box").
+    An aborted open or close leaves it half way: neither open nor closed, so nothing
+    plays on it until a transform finishes.
+    """
 
-    def _now(self, t: float) -> float:
-        if self._t0 is None:
-            self._t0 = t
-        return t - self._t0
+    def __init__(self, bus: EventBus, *, opens: Sequence[str] = ("open",), closes: Sequence[str] = ("close",)) -> None:
+        self.opens = set(opens)
+        self.closes = set(closes)
+        self.state = "closed"
+        self._unsubscribe = bus.add_listener(self._on_event, MotionFinished, MotionAborted)
 
-    def _on_code(self, event: Event) -> None:
-        assert isinstance(event, CodeSent)
-        self.emulator.feed(bytes(event.code), self._now(event.t))
+    @property
+    def is_open(self) -> bool:
+        return self.state == "open"
 
-    def state(self) -> dict[str, Any]:
-        clock = self._clock or asyncio.get_running_loop().time
-        self.emulator.advance(self._now(clock()))
-        return self.emulator.state()
+    def _on_event(self, event: object) -> None:
+        motion = getattr(event, "motion", None)
+        if motion not in self.opens and motion not in self.closes:
+            return
+        if isinstance(event, MotionAborted):
+            self.state = "unknown"
+        else:
+            self.state = "open" if motion in self.opens else "closed"
 
     def close(self) -> None:
         self._unsubscribe()

@@ -93,6 +93,7 @@ LOOKS = 3
 APART = SearchConfig().apart
 SCORE_GRID = 0.5
 CHECK_TWICE = 1
+MARGIN = 0.1
 FORWARD_R_S = 0.25
 CAP_S = 4 * 3600.0
 TUNING_SEED = 7
@@ -107,6 +108,7 @@ TUNABLE = (
     "LOOKS",
     "APART",
     "CHECK_TWICE",
+    "MARGIN",
     "CAP_S",
 )
 
@@ -441,12 +443,12 @@ async def fusion(user: SimUser, emotion: str, ui: DesignUI) -> Run:
                 return await _finish(user, emotion, "fusion", ui, clock, kept, False)
             best_now = user.perceive(best_genes)
             seen = min(seen, d)
-            if d < best_now and (top is None or d - best_now < top[0]):
+            if d < best_now * (1.0 - MARGIN) and (top is None or d - best_now < top[0]):
                 top = (d - best_now, suggestion, d)
         if top is not None and CHECK_TWICE:
             # before changing the case base the person looks at the two again
             clock.do("look")
-            if user.perceive(top[1].genes) >= user.perceive(best_genes):
+            if user.perceive(top[1].genes) >= user.perceive(best_genes) * (1.0 - MARGIN):
                 top = None
         if top is not None:
             # it looked better than the best case, so it scores higher: the person keeps their

@@ -135,6 +135,16 @@ def test_an_answer_with_an_emotion_shows_that_face_and_plays_its_motion(
 ) -> None:
     face = tmp_path / "face.svg"
     daemon = daemon_factory("--port", emulator.pty, config=f'[face]\noutput = "{face}"\nplay_motion = true\n')
+    closed = json.loads(daemon.say("Are you happy?", "--json").stdout)
+    assert closed["emotion"] == "pleasure" and closed["motion"] is None  # a closed body does not emote
+    assert daemon.say("open").returncode == 0
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        status = json.loads(babi("status", "--json", "--socket", str(daemon.socket)).stdout)
+        if status["body"]["form"] == "open" and status["body"]["motion"] is None:
+            break
+        time.sleep(0.1)
+    assert status["body"]["form"] == "open"
     reply = json.loads(daemon.say("Are you happy?", "--json").stdout)
     assert reply["reply"] == "I am very happy to meet you."
     assert reply["emotion"] == "pleasure" and reply["motion"] == "emotion_pleasure"
@@ -151,7 +161,7 @@ def test_an_answer_with_an_emotion_shows_that_face_and_plays_its_motion(
     assert status["face"]["emotion"] == "sadness"
     assert face.read_text().lstrip().startswith("<svg") or "<svg" in face.read_text()[:200]
     joints = [f for f in emulator.frames() if f["code"] != "00000+"]
-    assert joints and all(f["code"][1:3] == "00" for f in joints)  # a joint motion, no wheels
+    assert joints and all(f["code"][1:3] == "00" for f in joints)  # joint motions (open, emotions), no wheels
 
 
 def test_sigterm_mid_dance_stops_the_motors(emulator, daemon_factory) -> None:

@@ -103,6 +103,16 @@ def smalltalk_rules() -> list[Rule]:
         ),
         Rule([r"你叫什么", r"你是谁"], ["我叫波比,是一个住在盒子里的小机器人。"]),
         Rule([r"\bhow old are you\b"], ["I am still a young robot, but I learn something new every day."]),
+        Rule(
+            [r"\bi hate you\b", r"\byou(?: are|'re) (?:stupid|dumb|useless)\b", r"\bshut up\b", r"\bbad robot\b"],
+            ["That makes me angry! Please be kind to me."],
+        ),
+        Rule([r"我讨厌你", r"你(?:真|好)?笨", r"闭嘴", r"坏机器人"], ["我生气了!请对我好一点。"]),
+        Rule(
+            [r"\bguess what\b", r"\bi have a surprise\b", r"\bi can fly\b", r"\bi won\b"],
+            ["Wow, really? Tell me more!"],
+        ),
+        Rule([r"你猜怎么着", r"告诉你一个秘密", r"我会飞", r"我赢了"], ["哇,真的吗?快告诉我!"]),
         Rule([r"\bthank(?:s| you)\b", r"谢谢"], ["You're welcome!"]),
         Rule([r"\bgood ?bye\b", r"\bbye\b", r"\bsee you\b", r"再见"], ["Goodbye! Come and play again soon."]),
     ]

@@ -17,50 +17,22 @@ from __future__ import annotations
 
 import asyncio
 import logging
-from collections.abc import Callable, Coroutine, Sequence
+from collections.abc import Callable, Coroutine
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from babi.errors import BabiError
-from babi.events import EventBus, MotionAborted, MotionFinished, ReplyReady
+from babi.events import EventBus, ReplyReady
+from babi.form import BodyPosture
 from babi.pipeline.intent import MotionPlayer
 from babi.pipeline.speech import SpeechStage
 
 log = logging.getLogger(__name__)
 
+__all__ = ["ATTENTION_MOTION", "Announcement", "Announcer", "BodyPosture", "SkillHost"]
+
 ATTENTION_MOTION = "attention"
-
-
-class BodyPosture:
-    """Open or closed, by the last transform motion that ran to its end.
-
-    The body starts closed (thesis 4.2: "at the beginning, BaBi is a rectangular box").
-    An aborted open or close leaves it half way: neither open nor closed, so nothing
-    plays on it until a transform finishes.
-    """
-
-    def __init__(self, bus: EventBus, *, opens: Sequence[str] = ("open",), closes: Sequence[str] = ("close",)) -> None:
-        self.opens = set(opens)
-        self.closes = set(closes)
-        self.state = "closed"
-        self._unsubscribe = bus.add_listener(self._on_event, MotionFinished, MotionAborted)
-
-    @property
-    def is_open(self) -> bool:
-        return self.state == "open"
-
-    def _on_event(self, event: object) -> None:
-        motion = getattr(event, "motion", None)
-        if motion not in self.opens and motion not in self.closes:
-            return
-        if isinstance(event, MotionAborted):
-            self.state = "unknown"
-        else:
-            self.state = "open" if motion in self.opens else "closed"
-
-    def close(self) -> None:
-        self._unsubscribe()
 
 
 @dataclass(frozen=True, slots=True)

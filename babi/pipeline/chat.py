@@ -148,6 +148,10 @@ class ChatStage:
             return
         emotion = self.emotions.tag(text)
         motion = self.emotions.motion_for(emotion) if emotion else None
+        if motion is not None and not self.body.is_open():
+            # it swings out of the open end stops and back: from closed it would half open the body
+            log.info("emotion motion %s skipped: the body is not open", motion)
+            motion = None
         if motion is not None and self.body.body_connected and not self.body.busy:
             try:
                 await self.body.play_motion(motion)

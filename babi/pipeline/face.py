@@ -3,16 +3,22 @@
 An answer's emotion is read from its words (a small per-language lexicon, config
 ``face.lexicon`` adds to it). The face stage then shows that emotion's designed face
 (`babi.design`, thesis chapter 5), animates the mouth while BaBi speaks (Fig. 44:
-a -> b -> c), and - when the body is free and connected - plays the design's motion.
+a -> b -> c), and - when the body is open, free and connected - plays the design's motion.
 The current face is written as SVG to ``face.output`` for a screen to show, and is in
 `babi status`.
+
+Designs are read again when they change on disk (checked at most every `REFRESH_S` when an
+answer's emotion is looked up) or at once when the design studio says one was saved
+(`design_saved`), so a design saved in the studio shows and plays without a restart.
 """
 
 from __future__ import annotations
 
 import asyncio
 import logging
+import math
 import re
+import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -85,6 +91,9 @@ def design_motion_name(emotion: str) -> str:
     return f"emotion_{emotion}"
 
 
+REFRESH_S = 1.0
+
+
 class FaceStage:
     """Follows the bus: replies set the emotion, speaking animates the mouth.
 
@@ -101,38 +110,89 @@ class FaceStage:
         self.emotion = config.neutral
         self.speaking = False
         self._emotional_text: str | None = None
+        self.motions: MotionLibrary | None = None
+        self._stamps: dict[str, tuple[str, int, int]] = {}
+        self._checked = -math.inf
 
     def load(self, motions: MotionLibrary) -> None:
         """Load every stored design and add its motion to the library as ``emotion_NAME``."""
+        self.motions = motions
+        self._checked = time.monotonic()
         for name in self.store.names():
-            try:
-                design = self.store.load(name)
-            except BabiError as exc:
-                shipped = self.store.load_shipped(name) if self.store.include_defaults else None
-                log.warning("design %s skipped: %s%s", name, exc, "; showing the shipped one" if shipped else "")
-                if shipped is None:
-                    continue
-                design = shipped
-            self.designs[design.name] = design
-            motion = design.motion()
-            motions.add(
-                type(motion)(
-                    name=design_motion_name(design.name),
-                    tracks=motion.tracks,
-                    description=motion.description,
-                    source=f"design {design.name}",
-                )
-            )
+            self._load_design(name)
         if self.config.neutral not in self.designs:
             raise ConfigError(
                 f"face.neutral = {self.config.neutral!r} is not a stored design "
                 f"(known: {', '.join(sorted(self.designs)) or 'none'})"
             )
 
+    def _stamp(self, name: str) -> tuple[str, int, int]:
+        path = self.store.path_for(name)
+        try:
+            st = path.stat()
+        except OSError:
+            return ("shipped", 0, 0)
+        return (str(path), st.st_mtime_ns, st.st_size)
+
+    def _load_design(self, name: str) -> None:
+        stamp = self._stamp(name)
+        if self._stamps.get(name) == stamp:
+            return
+        self._stamps[name] = stamp
+        known = name in self.designs
+        try:
+            design = self.store.load(name)
+        except BabiError as exc:
+            shipped = None
+            if not known and self.store.include_defaults:
+                shipped = self.store.load_shipped(name)
+            shown = "; keeping the one in use" if known else "; showing the shipped one" if shipped else ""
+            log.warning("design %s skipped: %s%s", name, exc, shown)
+            if shipped is None:
+                return
+            design = shipped
+        self.designs[design.name] = design
+        motion = design.motion()
+        assert self.motions is not None
+        self.motions.add(
+            type(motion)(
+                name=design_motion_name(design.name),
+                tracks=motion.tracks,
+                description=motion.description,
+                source=f"design {design.name}",
+            )
+        )
+        if known:
+            log.info("design %s changed: %s", design.name, design.genes)
+
+    def refresh(self, *, force: bool = False) -> None:
+        """Pick up designs saved since they were loaded (by the studio, or by hand)."""
+        now = time.monotonic()
+        if self.motions is None or (not force and now - self._checked < REFRESH_S):
+            return
+        self._checked = now
+        try:
+            names = self.store.names()
+        except OSError as exc:
+            log.warning("cannot list the design store %s: %s", self.store.root, exc)
+            return
+        for name in names:
+            self._load_design(name)
+
+    def design_saved(self, design: Design) -> None:
+        """The design studio saved `design` (its ``on_saved`` hook): use it from now on."""
+        self._checked = -math.inf
+        self.refresh(force=True)
+        if design.name == self.emotion:
+            now = asyncio.get_running_loop().time()
+            self.bus.publish(FaceChanged(t=now, emotion=self.emotion, speaking=self.speaking))
+
     def tag(self, text: str) -> str | None:
+        self.refresh()
         return self.tagger.tag(text)
 
     def motion_for(self, emotion: str) -> str | None:
+        self.refresh()
         if not self.config.play_motion or emotion not in self.designs:
             return None
         return design_motion_name(emotion)

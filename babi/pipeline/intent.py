@@ -54,6 +54,10 @@ class MotionPlayer(Protocol):
 
     async def stop_motion(self) -> None: ...
 
+    def is_open(self) -> bool:
+        """In the open form (designed motions start from the open end stops)."""
+        ...
+
 
 class IntentStage:
     def __init__(

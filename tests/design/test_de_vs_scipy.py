@@ -127,3 +127,27 @@ def test_same_random_numbers_give_scipys_sphere_run_to_the_target() -> None:
     assert result.evaluations == len(theirs.values) == res.nfev
     assert np.allclose(result.x, res.x, rtol=1e-9, atol=1e-12)
     assert result.fun == pytest.approx(res.fun, rel=1e-9)
+
+
+def test_the_distribution_criterion_accepts_scipy_and_tells_another_de_apart() -> None:
+    """The benchmark's criterion (benchmarks/de_sanity.py) on a shorter budget: 200 seeds of
+    Rastrigin best values after 500 evaluations from ours, scipy's and ours with CR 0.9."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    import de_sanity
+
+    def best(run, seed: int) -> float:  # type: ignore[no-untyped-def]
+        counted = de_sanity.Counted(de_sanity.rastrigin, budget=500)
+        run(counted, seed)
+        return float(counted.best_at_budget)
+
+    seeds = range(2000, 2200)
+    ours = [best(de_sanity.RUNNERS["ours"], s) for s in seeds]
+    theirs = [best(de_sanity.RUNNERS["scipy"], s) for s in seeds]
+    other = [best(de_sanity.RUNNERS["variant"], s) for s in seeds]
+    same = de_sanity.same_distribution("rastrigin", ours, theirs)
+    assert same.passed, same
+    apart = de_sanity.same_distribution("rastrigin", other, theirs)
+    assert not apart.passed and min(apart.mannwhitney_p, apart.ks_p) < 1e-3, apart
