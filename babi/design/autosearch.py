@@ -64,8 +64,10 @@ class SearchConfig:
     suggestions: int = 5
     memory: int = 5000
     """How many distinct designs the search remembers as possible suggestions."""
-    apart: float = 0.0
-    """Suggest only designs at least this far (Euclidean, in gene steps) from every case."""
+    apart: float = 2.5
+    """Suggest only designs at least this far (Euclidean, in gene steps) from every case: a
+    suggestion should differ visibly from what the person has judged (chosen with simulated
+    users on tuning seeds, benchmarks/iec_study.py)."""
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.pace_s) and self.pace_s >= 0):
