@@ -585,6 +585,20 @@ def summarize(model: UserModel, runs: list[Run], forward_s: list[float]) -> dict
     }
 
 
+def _study_model(
+    name: str, users: int, seed: int, constants: dict[str, object]
+) -> tuple[list[Run], dict[str, object]]:
+    """One user model's study (in a worker process with --jobs: the constants travel along)."""
+    globals().update(constants)
+    model = next(m for m in MODELS if m.name == name)
+
+    def show(line: str) -> None:
+        print(line, file=sys.stderr, flush=True)
+
+    runs, forward_s = study(model, users, seed, show=show)
+    return runs, summarize(model, runs, forward_s)
+
+
 def draw(results: dict[str, tuple[list[Run], dict[str, object]]], path: Path) -> None:
     import matplotlib
 
@@ -651,6 +665,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-png", action="store_true")
     parser.add_argument("--json", action="store_true", help="print one JSON object (progress goes to stderr)")
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="change a constant")
+    parser.add_argument("--jobs", type=int, default=1, help="user models studied in parallel processes")
     args = parser.parse_args(argv)
     if args.users < 2:
         parser.error("--users must be at least 2 (a paired test)")
@@ -665,14 +680,19 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         parser.error(f"--models: unknown {', '.join(unknown)} (known: {', '.join(by_name)})")
 
-    def show(line: str) -> None:
-        print(line, file=sys.stderr, flush=True)
-
     started = time.monotonic()
     results: dict[str, tuple[list[Run], dict[str, object]]] = {}
-    for name in chosen:
-        runs, forward_s = study(by_name[name], args.users, args.seed, show=show)
-        results[name] = (runs, summarize(by_name[name], runs, forward_s))
+    constants = {k: globals()[k] for k in TUNABLE}
+    if args.jobs > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+            futures = {name: pool.submit(_study_model, name, args.users, args.seed, constants) for name in chosen}
+            for name in chosen:
+                results[name] = futures[name].result()
+    else:
+        for name in chosen:
+            results[name] = _study_model(name, args.users, args.seed, constants)
     models = [summary for _, summary in results.values()]
     head = models[0]
     out: dict[str, object] = {

@@ -136,6 +136,10 @@ async def test_the_buttons_work(studio: Studio) -> None:
     assert await page.get_attribute("body", "data-search") == "off"
     await click(page, "#fast-forward", expect_op="fast_forward")
     assert await page.locator(".suggestion").count() > 0
+    shots = os.environ.get("BABI_DOC_SCREENSHOTS")
+    if shots:  # docs/design.md's picture: BABI_DOC_SCREENSHOTS=docs/img pytest ... -k buttons
+        await click(page, ".suggestion >> nth=0")
+        await page.screenshot(path=str(Path(shots) / "design_studio.png"))
 
     # keep a suggestion as a case; re-evaluate and remove cases
     await click(page, ".suggestion >> nth=0")
