@@ -145,7 +145,12 @@ class AutoSearch:
         k = self.config.suggestions if count is None else count
         least = self.config.apart if apart is None else apart
         cases = self.session.cases
-        found = [(g, n) for g, n in self._found.items() if n >= since]
+        found = []
+        for g, n in reversed(self._found.items()):  # in the order found: the newest last
+            if n < since:
+                break
+            found.append((g, n))
+        found.reverse()
         if not len(cases) or not found:
             return []
         genes = np.array([g for g, _ in found], dtype=float)
@@ -360,8 +365,8 @@ class AutoSearch:
         return max(0.0, self._last_step + self.config.pace_s - now)
 
     def _remember(self) -> None:
-        for row in self.session.shown():
-            genes = tuple(int(v) for v in row)
+        for row in self.session.shown().astype(int).tolist():
+            genes = tuple(row)
             if genes in self._found:
                 continue
             self._found[genes] = self.generations

@@ -170,17 +170,17 @@ class DesignSession:
         estimates: list[float | None] = [None] * len(shown)
         if len(self.cases):
             points = np.vstack([shown, np.asarray([c.genes for c in self.cases], dtype=float)])
-            estimates = list(estimate_scores(shown, self.cases, max_distance(points)))
+            estimates = estimate_scores(shown, self.cases, max_distance(points)).tolist()
         vectors = self.parents if self.children is None else np.vstack([self.parents, self.children])
         made = [
             Candidate(
                 Slot(i % self.size, "parent" if i < self.size else "child"),
-                tuple(float(v) for v in x),
-                Genes.trusted(tuple(int(v) for v in g)),
+                tuple(x),
+                Genes.trusted(tuple(g)),
                 (self.parent_scores if i < self.size else self.child_scores)[i % self.size],
                 estimates[i],
             )
-            for i, (x, g) in enumerate(zip(vectors, shown, strict=True))
+            for i, (x, g) in enumerate(zip(vectors.tolist(), shown.astype(int).tolist(), strict=True))
         ]
         children = made[self.size :] if self.children is not None else [None] * self.size
         return list(zip(made[: self.size], children, strict=True))
@@ -203,8 +203,7 @@ class DesignSession:
         self.children = make_children(self.rng, self.parents, self.bounds, self.config)
         self.child_scores = [None] * self.size
         self._log("evolve", by=by, generation=self.generation, children=self.children.tolist())
-        dmax = self.dmax() if len(self.cases) else 0.0
-        return [self.candidate((i, "child"), dmax=dmax) for i in range(self.size)]
+        return [child for _, child in self.pairs() if child is not None]
 
     def select(self, picks: Mapping[int, str] | None = None, *, by: Actor = "user") -> list[PairDecision]:
         """[Selection]: keep one of each pair; the kept one becomes the parent."""
