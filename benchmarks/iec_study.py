@@ -11,15 +11,17 @@ KLM operators (seconds): K keystroke 0.28 (average non-secretary typist), P poin
 mouse 1.10, B mouse button click 0.20, H home the hand between mouse and keyboard 0.40,
 M mental preparation 1.35, R system response (as given). What each action costs:
 
-    look     M             one look at a pair (parent | child), or at one candidate
-    pick     P B           tick a pair's checkbox
-    button   P B           [Evolving], [Selection], [Reset], [Fast-forward]
-    add case P B M P B H K K H P B
-                           choose the candidate, decide its score, click the score box,
-                           type a digit and Enter, back to the mouse, [Add to case base]
-    confirm  P B M         open a candidate enlarged and look again before keeping it
+    look      M                 one look at a pair (parent | child), or at a suggestion next
+                                to the best case
+    pick      P B               tick a pair's checkbox
+    button    P B               [Evolving], [Selection], [Reset], [Fast-forward 10]
+    add case  P B M [P B B..] P B
+                                choose the candidate, decide the score, step the score editor
+                                (0.5 a click) from what it shows (the candidate's score, else
+                                its estimate), [Add to case base]
+    confirm   P B M             open a candidate enlarged and look again before keeping it
 
-The simulated person (per user model, `MODELS`):
+The simulated person (per user model, `MODELS`; all constants in the JSON):
 
 - wants a hidden target per emotion: babi's shipped design plus a personal Gaussian offset
   (sd `TARGET_SD` per gene, clipped to 0..10): different users want different things (6.4);
@@ -28,26 +30,28 @@ The simulated person (per user model, `MODELS`):
 - perceives that distance with noise, afresh at every look: multiplicative d (1 + e) or
   additive d + e, e ~ N(0, s) with s per user from the model's range; an inconsistent user
   also lapses (a look at random) and changes their mind (the target drifts at every look);
-- scores what they see as 10 (1 - d_perceived / `SCORE_SPAN`), clipped to 0..10;
+- scores what they see as 10 (1 - d_perceived / `SCORE_SPAN`), on the editor's 0.5 grid;
 - stops on what they perceive, not on the truth: a candidate that looks within `SATISFIED`
   is opened and looked at again (confirm); if it still looks within, they keep it and stop;
-- presses [Reset] when `STALL` rounds in a row brought nothing that looked better (both arms).
+- presses [Reset] when `STALL` rounds in a row brought nothing that looked better (both arms);
+- gives up at `CAP_S` of their time (one hour) and keeps what looked best: a censored run.
 
-Selecting all: [Evolving], a look at each of the 10 pairs and a pick in each (the one that
-looks closer), [Selection]; no case base. Fusion (Fig. 46): [Evolving] and a look at the 10
-pairs once; the best-looking candidate goes into the case base with its score; then in rounds:
-[Fast-forward] (`FORWARD` generations of the non-IEC search, eq. 1 fitness; R = `FORWARD_R_S`),
-a look at the `LOOKS` best new suggestions; one that looks better than the best case is added
-with its score.
+Selecting all (thesis 6.4): [Evolving], a look at each of the 10 pairs and a pick in each (the
+one that looks closer), [Selection]; no case base. Fusion (Fig. 46, the studio's operations):
+[Evolving] and a look at the 10 pairs once; the best-looking candidate goes into the case base
+with its score; then in rounds: [Fast-forward 10] (ten generations of the non-IEC search,
+eq. 1 fitness; R = `FORWARD_R_S`), a look at the best new suggestion next to the best case
+(`LOOKS`); when it looks better by `MARGIN` twice (`CHECK_TWICE`: a second look before
+changing the case base), it is added with a score above the best case's; when there is no new
+suggestion (the population has settled on the best case) the person presses [Reset].
 
-Final quality is the true distance of the kept design at the stop. A run is censored when the
-person's time reaches `CAP_S` (long enough that neither arm should); censored runs are counted
-per arm and enter the paired test at the cap. The test is the paired Wilcoxon signed-rank test
-over users (each user's mean over the three emotions), also run on quality.
+Final quality is the true distance of the kept design at the stop. Censored runs are counted
+per arm and enter the tests at the cap. The test is the paired Wilcoxon signed-rank test over
+users (each user's mean over the three emotions), also run on quality.
 
-Seeds: the method's parameters (`FORWARD`, `LOOKS`, `STALL`) were chosen on users from
-`TUNING_SEED`; the figures reported in docs/design.md are for users from `--seed` (2021),
-which were not looked at while choosing.
+Seeds: the method's parameter (`SearchConfig.apart`) and the fusion person's habits (`LOOKS`,
+`MARGIN`, `CHECK_TWICE`) were chosen on users from `TUNING_SEED` (7); the figures reported in
+docs/design.md are for users from `--seed` (2021), not looked at while choosing.
 
     python benchmarks/iec_study.py [--users 30] [--seed 2021] [--json] [--png PATH] [--models a,b]
 """
@@ -585,9 +589,7 @@ def summarize(model: UserModel, runs: list[Run], forward_s: list[float]) -> dict
     }
 
 
-def _study_model(
-    name: str, users: int, seed: int, constants: dict[str, object]
-) -> tuple[list[Run], dict[str, object]]:
+def _study_model(name: str, users: int, seed: int, constants: dict[str, object]) -> tuple[list[Run], dict[str, object]]:
     """One user model's study (in a worker process with --jobs: the constants travel along)."""
     globals().update(constants)
     model = next(m for m in MODELS if m.name == name)
