@@ -12,6 +12,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import math
+import os
 import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -109,7 +110,7 @@ class Studio:
             return found
         if len(self.sessions) >= MAX_SESSIONS:
             raise DesignError(f"the studio holds at most {MAX_SESSIONS} sessions; {key!r} would be one more")
-        stamp = time.strftime("%Y%m%d-%H%M%S")
+        stamp = f"{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}"
         cases = CaseBase.load(self.work_dir / "cases" / f"{key}.json", dimensions=DIMENSIONS)
         seed = None if self.seed is None else self.seed + len(self.sessions)
         session = DesignSession(
