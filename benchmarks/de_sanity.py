@@ -244,6 +244,17 @@ def plot(samples: dict[str, Samples], path: Path, verdicts: dict[str, Verdict]) 
     plt.close(fig)
 
 
+def _json_safe(value: object) -> object:
+    """+inf (a run that never reached the target, or a median of such runs) as null."""
+    if isinstance(value, float):
+        return value if np.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    return value
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seeds", type=int, default=200)
@@ -285,17 +296,14 @@ def main(argv: list[str] | None = None) -> int:
         "verdicts": {m: asdict(v) for m, v in verdicts.items()},
         "variant": {"config": asdict(VARIANT), "told_apart": told_apart, **{m: asdict(v) for m, v in variant.items()}},
         "median_ratio_25_seeds_outside_15pct": false_alarms,
-        "samples": {
-            name: {m: [v if np.isfinite(v) else None for v in getattr(s, m)] for m in ("sphere", "rastrigin")}
-            for name, s in samples.items()
-        },
+        "samples": {name: asdict(s) for name, s in samples.items()},
         "wall_s": round(time.monotonic() - started, 1),
     }
     if not args.no_png:
         plot(samples, args.png, verdicts)
         out["png"] = str(args.png)
     if args.json:
-        print(json.dumps(out, indent=2, allow_nan=False))
+        print(json.dumps(_json_safe(out), indent=2, allow_nan=False))
         return 0
     print(out["claim"])
     print(f"{args.seeds} seeds each ({seeds.start}..{seeds.stop - 1}), alpha {args.alpha}:")
