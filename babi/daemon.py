@@ -497,15 +497,9 @@ class Daemon:
             motions=sorted(self.body.motions),
             token_path=token_path(config),
             version=__version__,
-            studio=self._design_studio(),
+            studio=self.studio_app(),
             spawn=self.tasks.spawn,
         )
-
-    def _design_studio(self) -> Any:
-        """The mount point of the design studio (issue 13): an aiohttp sub-application that the
-        web server serves at /design/ behind its token and Origin checks. None until
-        `babi.design.studio.create_studio_app` exists."""
-        return None
 
     def _is_speaking(self) -> bool:
         return self.speech is not None and self.speech.speaking is not None

@@ -32,6 +32,7 @@ from babi.errors import BabiError, DesignError
 log = logging.getLogger(__name__)
 
 STATIC = Path(__file__).resolve().parent / "static"
+FACE_JS = STATIC.parent.parent / "face.js"
 STUDIO = web.AppKey("studio", Studio)
 SOCKETS = web.AppKey("sockets", set[web.WebSocketResponse])
 MAX_BODY = 64 * 1024
@@ -57,6 +58,7 @@ def create_studio_app(
     app = web.Application()
     app[STUDIO] = studio
     app.router.add_get("/", _index)
+    app.router.add_get("/static/face.js", _face_model)  # the one face.py port (babi/design/face.js)
     app.router.add_static("/static/", STATIC, follow_symlinks=False)
     app.router.add_get("/api/session/{name}", _get_state)
     app.router.add_post("/api/session/{name}/{op}", _post_operation)
@@ -85,6 +87,10 @@ def _error(status: int, message: str) -> web.Response:
 
 async def _index(request: web.Request) -> web.StreamResponse:
     return web.FileResponse(STATIC / "index.html", headers={"Cache-Control": "no-store"})
+
+
+async def _face_model(request: web.Request) -> web.StreamResponse:
+    return web.FileResponse(FACE_JS, headers={"Content-Type": "text/javascript"})
 
 
 async def _get_state(request: web.Request) -> web.Response:
