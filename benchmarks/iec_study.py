@@ -698,7 +698,17 @@ def main(argv: list[str] | None = None) -> int:
     models = [summary for _, summary in results.values()]
     head = models[0]
     out: dict[str, object] = {
-        **{k: head[k] for k in ("selecting_all_seconds", "fusion_seconds", "ratio_seconds", "ratio_actions")},
+        **{
+            k: head[k]
+            for k in (
+                "selecting_all_seconds",
+                "fusion_seconds",
+                "ratio_seconds",
+                "selecting_all_actions",
+                "fusion_actions",
+                "ratio_actions",
+            )
+        },
         "p_value": head["p_value"],
         "quality": head["quality"],
         "censored": head["censored"],

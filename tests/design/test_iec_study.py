@@ -33,7 +33,15 @@ def test_the_study_json_has_the_figures_a_script_checks() -> None:
     out = json.loads(result.stdout)
     arms = ("selecting_all", "fusion")
     for block in (out, *out["models"]):
-        for key in ("selecting_all_seconds", "fusion_seconds", "ratio_seconds", "ratio_actions", "p_value"):
+        for key in (
+            "selecting_all_seconds",
+            "fusion_seconds",
+            "ratio_seconds",
+            "selecting_all_actions",
+            "fusion_actions",
+            "ratio_actions",
+            "p_value",
+        ):
             assert isinstance(block[key], float), key
         assert block["ratio_seconds"] == block["selecting_all_seconds"] / block["fusion_seconds"]
         assert set(block["quality"]) == set(arms) and all(v >= 0 for v in block["quality"].values())
