@@ -50,13 +50,15 @@ def test_spoken_open_opens_the_body_and_chat_moves_nothing(emulator, daemon_fact
     assert opened["extra"]["reply"] == "Hello, I am BaBi." and opened["extra"]["motion"] == "open"
     timings = opened["extra"]["timings_ms"]
     assert 0 < timings["final_text"] <= timings["intent"] <= timings["first_code"]
-    assert chat["extra"]["motion"] is None
+    # chat plays no command motion; at most its answer's emotion (face.play_motion, on by
+    # default), and only now that the body is open
+    assert chat["extra"]["motion"] is None or chat["extra"]["motion"].startswith("emotion_")
     if snr_db is None:
         assert chat["extra"]["reply"].startswith("I am BaBi")
     time.sleep(0.2)
     codes = [f["code"] for f in emulator.frames()]
     assert codes[1] == "00002+"  # after the connect stop, the open sequence began
-    assert "01200+" not in codes and "01000+" not in codes  # the chat moved nothing
+    assert "01200+" not in codes and "01000+" not in codes  # the chat moved no wheel
 
 
 def test_saying_stop_during_a_dance_stops_it(emulator, daemon_factory, tmp_path: Path) -> None:
