@@ -6,12 +6,14 @@ from __future__ import annotations
 import json
 import urllib.error
 import urllib.request
+from pathlib import Path
 
-from .conftest import DESKTOP
+from .conftest import DESKTOP, WEB_CONFIG
 
 
-def test_the_daemons_studio_designs_plays_and_saves_live(web_factory) -> None:  # type: ignore[no-untyped-def]
-    web = web_factory()
+def test_the_daemons_studio_designs_plays_and_saves_live(web_factory, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    # the test's own design store: a saved design must not land in the user's
+    web = web_factory(config=WEB_CONFIG + f'designs_dir = "{tmp_path / "designs"}"\n')
     page = web.page("design/?session=surprise", DESKTOP)
     page.wait_for_selector("body[data-ready=true]")
     assert page.get_attribute("body", "data-session") == "surprise"
@@ -41,6 +43,7 @@ def test_the_daemons_studio_designs_plays_and_saves_live(web_factory) -> None:  
     with urllib.request.urlopen(web.url + "design/api/session/surprise", timeout=10) as r:
         state = json.loads(r.read())
     assert "surprise" in state["saved"]
+    assert (tmp_path / "designs" / "surprise.json").is_file()
 
     # the web server's Origin check covers the studio too
     request = urllib.request.Request(

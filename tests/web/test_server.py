@@ -324,8 +324,9 @@ async def test_the_design_studio_mounts_behind_the_same_checks(daemon: Daemon) -
                 assert response.status == 200
     finally:
         await server.close()
+    # the daemon's own web server mounts the real studio (babi.design.studio)
     async with aiohttp.ClientSession() as http, http.get(url(daemon, "design/")) as response:
-        assert response.status == 404 and "design studio" in (await response.json())["error"]
+        assert response.status == 200 and "babi design studio" in await response.text()
 
 
 async def test_closing_the_daemon_closes_its_event_streams(tmp_path: Path) -> None:
