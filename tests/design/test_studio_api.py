@@ -205,9 +205,15 @@ async def test_bad_requests_are_400_naming_the_field_and_change_nothing(
 
 async def test_garbage_bodies_and_names_are_clear_errors(bench: Bench) -> None:
     async with bench.http.post(f"{bench.base}api/session/pleasure/evolve", data=b"{not json") as r:
-        assert r.status == 400 and "not JSON" in (await r.json())["error"]
+        assert r.status == 400 and "not a JSON request" in (await r.json())["error"]
     async with bench.http.post(f"{bench.base}api/session/pleasure/evolve", data=b"[1, 2]") as r:
         assert r.status == 400 and "JSON object" in (await r.json())["error"]
+    async with bench.http.post(f"{bench.base}api/session/pleasure/evolve", data=b"[" * 20_000) as r:
+        assert r.status == 400 and "nested too deeply" in (await r.json())["error"]
+    async with bench.http.post(
+        f"{bench.base}api/session/pleasure/score", data=b'{"pair": 0, "score": 1' + b"0" * 5000 + b"}"
+    ) as r:
+        assert r.status == 400 and "digits" in (await r.json())["error"]
     async with bench.http.post(f"{bench.base}api/session/pleasure/evolve", data=b"x" * 100_000) as r:
         assert r.status == 413
     async with bench.http.get(f"{bench.base}api/session/..%2F..%2Fetc") as r:

@@ -15,7 +15,6 @@ or by `babi design studio` when no daemon runs - it serves, relative to its moun
 from __future__ import annotations
 
 import asyncio
-import json
 import logging
 from collections.abc import AsyncIterator, Callable
 from pathlib import Path
@@ -23,6 +22,7 @@ from typing import Any
 
 from aiohttp import WSMsgType, web
 
+from babi.control import ControlError, decode_request
 from babi.design.autosearch import SearchConfig
 from babi.design.genes import Genes
 from babi.design.store import Design, DesignStore
@@ -109,9 +109,9 @@ async def _post_operation(request: web.Request) -> web.Response:
     if len(raw) > MAX_BODY:
         return _error(413, f"request body larger than {MAX_BODY} bytes")
     try:
-        args: Any = json.loads(raw.decode("utf-8")) if raw.strip() else {}
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        return _error(400, f"request body is not JSON: {exc}")
+        args: Any = decode_request(raw) if raw.strip() else {}
+    except ControlError as exc:
+        return _error(400, f"request body: {exc}")
     try:
         state = await studio.operate(request.match_info["name"], request.match_info["op"], args)
     except DesignError as exc:
