@@ -11,7 +11,8 @@ import pytest
 
 from babi.config import FaceConfig
 from babi.design.cases import CaseBase
-from babi.design.store import DesignStore
+from babi.design.genes import Genes
+from babi.design.store import Design, DesignStore
 from babi.errors import DesignError
 from babi.events import EventBus
 from babi.motions import MotionLibrary
@@ -63,3 +64,23 @@ def test_a_hostile_case_base_is_an_error_not_a_crash(tmp_path: Path) -> None:
     )
     with pytest.raises(DesignError, match="nested too deeply"):
         CaseBase.load(path)
+
+
+def test_a_saved_design_broken_while_running_keeps_the_one_in_use(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    store = DesignStore(tmp_path / "designs")
+    mine = Design("anger", Genes((1, 1, 1, 1, 1, 1, 5, 5, 5, 5)))
+    store.save(mine)
+    face = FaceStage(FaceConfig(), EventBus(), store=store)
+    motions = MotionLibrary.builtin()
+    face.load(motions)
+    assert face.designs["anger"].genes == mine.genes
+    store.path_for("anger").write_text("[" * 100_000 + "]" * 100_000)
+    with caplog.at_level(logging.WARNING, logger="babi.pipeline.face"):
+        face.refresh(force=True)
+        face.refresh(force=True)  # the same broken file: said once
+    assert face.designs["anger"].genes == mine.genes
+    assert motions["emotion_anger"].timeline() == mine.motion().timeline()
+    warned = [r.getMessage() for r in caplog.records if "anger" in r.getMessage()]
+    assert len(warned) == 1 and "keeping the one in use" in warned[0]
