@@ -536,7 +536,7 @@ class DecisionConfig(Section):
 
     alternatives: Annotated[int, Field(ge=1, le=100)] = 10
     """How many readings the grammar recognizer reports per utterance."""
-    tolerance_moving: Annotated[float, Field(ge=-100, le=100, allow_inf_nan=False)] = -1.5
+    tolerance_moving: Annotated[float, Field(ge=-100, le=100, allow_inf_nan=False)] = -2.0
     """How far (vosk score units) a command that moves the body may fall below the best
     other reading and still fire."""
     tolerance_still: Annotated[float, Field(ge=-100, le=100, allow_inf_nan=False)] = 4.0
@@ -547,6 +547,13 @@ class DecisionConfig(Section):
     command_weight: Annotated[int, Field(ge=1, le=50)] = 1
     """How many times each command sentence is listed in the grammar: vosk's bigram
     estimate then favours command paths over sink words."""
+    free_agreement: Annotated[float, Field(ge=0, le=100, allow_inf_nan=False)] = 75.0
+    """How similar (rapidfuzz ratio, 0-100) the free recognizer's text must be to one of
+    a moving command's sentences, and closer to it than to any other command's, for that
+    command to fire when the grammar's margin alone was not enough (0: never)."""
+    cleaned_grammar: bool = True
+    """A second grammar recognizer hears the noise-suppressed audio; a moving command
+    whose margin fell short fires when its margin there makes up the shortfall."""
 
 
 class CleanupConfig(Section):

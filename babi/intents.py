@@ -55,6 +55,15 @@ _EN_NEGATION = re.compile(
     r"(?:\s+(?:you|ever|please|to|yet|again))?\s*$"
 )
 _ZH_NEGATION = re.compile(r"(?:不要|不用|不许|不准|不能|千万别|别|甭|没|不)\s*$")
+# Bare "not" is left out: the free recognizer hears "nod" as "not".
+_EN_NEGATION_WORD = re.compile(r"(?:^|\s)(?:don't|dont|do not|never|cannot|can't|won't|shouldn't|mustn't)(?=\s|$)")
+_ZH_NEGATION_WORD = re.compile(r"不要|不用|不许|不准|不能|千万别|别|甭")
+
+
+def has_negation(text: str) -> bool:
+    """Whether a negation word is anywhere in `text` (normalized): a recognizer's text
+    that holds one does not vouch for a command."""
+    return bool(_EN_NEGATION_WORD.search(text) or _ZH_NEGATION_WORD.search(text))
 
 
 def normalize_text(text: str) -> str:

@@ -21,10 +21,10 @@ others. Figures:
     python benchmarks/voice.py --split test --json            # the reported figures
     python benchmarks/voice.py --split test --png docs/img/voice_test.png
 
-``--fast`` decides on the grammar recognizer alone (``voice.asr.mode = "grammar"``): the
-decision never reads the free recognizer, and decoding is deterministic, so the
-decisions are the same as in ``both`` mode (tests/voice/test_determinism.py checks it);
-the paced runs use the daemon's own configuration.
+``--fast`` hears every clip unpaced with the daemon's recognizers (grammar and free: the
+free text is chat's and the second opinion on a command the grammar was unsure of);
+``--fast --grammar-only`` uses the grammar recognizer alone, quicker, without the second
+opinion. The paced runs use the daemon's own configuration.
 """
 
 from __future__ import annotations
@@ -114,7 +114,14 @@ def _voice_config(args: argparse.Namespace, *, grammar_only: bool) -> Any:
     decision = base.decision.model_copy(
         update={
             k: getattr(args, k)
-            for k in ("tolerance_moving", "tolerance_still", "sink_words", "command_weight")
+            for k in (
+                "tolerance_moving",
+                "tolerance_still",
+                "sink_words",
+                "command_weight",
+                "free_agreement",
+                "cleaned_grammar",
+            )
             if getattr(args, k) is not None
         }
     )
@@ -151,9 +158,15 @@ async def _hear_fast(items: list[Item], config: Any, matcher: Any) -> list[Outco
     from babi.voice.record import record_from
 
     probe = VoiceFrontEnd(
-        PcmBufferSource(b"", realtime=False), commands=matcher, on_heard=_ignore, decision=config.decision
+        PcmBufferSource(b"", realtime=False),
+        commands=matcher,
+        on_heard=_ignore,
+        cleanup=config.cleanup,
+        decision=config.decision,
     )
-    recognizer = Recognizer(config.asr, probe.grammar, alternatives=config.decision.alternatives)
+    recognizer = Recognizer(
+        config.asr, probe.grammar, alternatives=config.decision.alternatives, cleaned_grammar=probe.cleaned_grammar
+    )
     outcomes = []
     async with recognizer:
         for item in items:
@@ -196,7 +209,7 @@ def _fast_worker(payload: tuple[str, list[int], dict[str, Any]]) -> list[dict[st
     all_items = _split_items(split)
     items = [all_items[i] for i in indices]
     args = argparse.Namespace(**knobs)
-    outcomes = asyncio.run(_hear_fast(items, _voice_config(args, grammar_only=True), _matcher()))
+    outcomes = asyncio.run(_hear_fast(items, _voice_config(args, grammar_only=args.grammar_only), _matcher()))
     return [asdict(o) for o in outcomes]
 
 
@@ -212,7 +225,10 @@ def run_fast(split: str, items: list[Item], args: argparse.Namespace, progress: 
             "tolerance_still",
             "sink_words",
             "command_weight",
+            "free_agreement",
+            "cleaned_grammar",
             "noise_suppression",
+            "grammar_only",
         )
     }
     chunks = [indices[i : i + 40] for i in range(0, len(indices), 40)]
@@ -272,6 +288,10 @@ async def run_paced(
             knobs += f"sink_words = {args.sink_words}\n"
         if args.command_weight is not None:
             knobs += f"command_weight = {args.command_weight}\n"
+        if args.free_agreement is not None:
+            knobs += f"free_agreement = {args.free_agreement}\n"
+        if args.cleaned_grammar is not None:
+            knobs += f"cleaned_grammar = {'true' if args.cleaned_grammar else 'false'}\n"
         asr = (
             f"command_end_silence_ms = {args.command_end_silence_ms}\n"
             if args.command_end_silence_ms is not None
@@ -429,14 +449,13 @@ async def _rss_child(directory: Path) -> dict[str, Any]:
 
 def determinism(items: list[Item], args: argparse.Namespace, runs: int = 10) -> dict[str, Any]:
     """Each clip heard `runs` times in shuffled order, fast (grammar only and both
-    recognizers) and paced (both): how many clips gave one decision every time (command,
-    margin, how it ended), and, within each mode, one text. Grammar-only and both-mode
-    runs differ in chat's text by design (the free recognizer writes it), not in the
-    decision."""
+    recognizers) and paced (both): how many clips gave, within each mode, one decision
+    every time (command, margin, how it ended) and one text. The modes differ by design:
+    the free recognizer writes chat's text, and its second opinion can make a command."""
     config_both = _voice_config(args, grammar_only=False)
     config_grammar = _voice_config(args, grammar_only=True)
     matcher = _matcher()
-    decisions: dict[str, set[tuple[Any, ...]]] = defaultdict(set)
+    decisions: dict[tuple[str, str], set[tuple[Any, ...]]] = defaultdict(set)
     texts: dict[tuple[str, str], set[tuple[str, ...]]] = defaultdict(set)
 
     async def go() -> None:
@@ -444,25 +463,26 @@ def determinism(items: list[Item], args: argparse.Namespace, runs: int = 10) -> 
         random.Random(1).shuffle(order)
         for mode, config in (("grammar", config_grammar), ("both", config_both)):
             for out in await _hear_fast(order, config, matcher):
-                decisions[out.key].add((out.got, out.margin, out.end_reason))
+                decisions[(out.key, mode)].add((out.got, out.margin, out.end_reason))
                 texts[(out.key, mode)].add(tuple(out.heard))
         paced = [it for it in items for _ in range(2)]
         random.Random(2).shuffle(paced)
         for out in await _hear_paced_standalone(paced, config_both, matcher):
-            decisions[out.key].add((out.got, out.margin, out.end_reason))
+            decisions[(out.key, "both")].add((out.got, out.margin, out.end_reason))
             texts[(out.key, "both")].add(tuple(out.heard))
 
     asyncio.run(go())
     same = sum(len(v) == 1 for v in decisions.values())
     same_text = sum(len(v) == 1 for v in texts.values())
     return {
-        "clips": len(decisions),
+        "clips": len({key for key, _ in decisions}),
+        "clip_modes": len(decisions),
         "runs_fast_per_mode": runs,
         "runs_paced": 2,
         "identical_decisions": same,
         "identical_texts_per_mode": f"{same_text}/{len(texts)}",
         "share": round(same / max(1, len(decisions)), 4),
-        "differing": {k: sorted(map(str, v)) for k, v in decisions.items() if len(v) > 1},
+        "differing": {"/".join(k): sorted(map(str, v)) for k, v in decisions.items() if len(v) > 1},
     }
 
 
@@ -643,6 +663,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--tolerance-still", type=float)
     parser.add_argument("--sink-words", type=int)
     parser.add_argument("--command-weight", type=int)
+    parser.add_argument("--free-agreement", type=float)
+    parser.add_argument("--cleaned-grammar", type=int, choices=[0, 1])
+    parser.add_argument(
+        "--grammar-only",
+        action="store_true",
+        help="with --fast: the grammar recognizer alone (quicker; no second opinion from the free text)",
+    )
     parser.add_argument("--noise-suppression", type=int)
     parser.add_argument("--command-end-silence-ms", type=int)
     args = parser.parse_args(argv)
@@ -690,7 +717,16 @@ def main(argv: list[str] | None = None) -> int:
         outcomes_for_plot = outcomes
     summary["settings"] = {
         k: getattr(args, k)
-        for k in ("tolerance_moving", "tolerance_still", "sink_words", "noise_suppression", "command_end_silence_ms")
+        for k in (
+            "tolerance_moving",
+            "tolerance_still",
+            "sink_words",
+            "free_agreement",
+            "cleaned_grammar",
+            "noise_suppression",
+            "command_end_silence_ms",
+            "grammar_only",
+        )
     }
     summary["cores"] = os.cpu_count()
     summary["load_average"] = os.getloadavg()

@@ -86,8 +86,22 @@ _models: dict[Path, Any] = {}
 _models_lock = threading.Lock()
 
 
+_VIEW_OPTIONS = {
+    "mfcc.conf": ("--dither=0",),
+    "model.conf": (
+        "--endpoint.rule1.min-trailing-silence=1000",
+        "--endpoint.rule2.min-trailing-silence=1000",
+        "--endpoint.rule3.min-trailing-silence=1000",
+        "--endpoint.rule4.min-trailing-silence=1000",
+        "--endpoint.rule5.min-utterance-length=1000",
+    ),
+}
+"""What the view adds to the model's config files (Kaldi takes the last value given)."""
+
+
 def decoding_dir(path: Path) -> Path:
-    """A view of the model at `path` that decodes the same audio the same way every time.
+    """A view of the model at `path` that decodes the same audio the same way every time,
+    one utterance as the VAD cut it.
 
     Kaldi dithers the waveform before computing features (``--dither=1.0`` unless the
     model's mfcc.conf says otherwise, and vosk's small models do not), drawing the noise
@@ -96,32 +110,44 @@ def decoding_dir(path: Path) -> Path:
     at once in two threads interleave their draws differently on every run (the
     "history-dependent" results of alphacep/vosk-api#868, measured here: the grammar
     score of one clip changed on each of six repeats, in the same sequence in every new
-    process). The view is the model with ``--dither=0`` added to its feature config
-    (symlinks to everything else, in the user cache dir); the front end adds its own
-    dither instead, from a generator seeded per utterance (`Dither`).
+    process). The view adds ``--dither=0`` to the feature config; the front end adds its
+    own dither instead, from a generator seeded per utterance (`Dither`).
+
+    Kaldi's endpointer is switched off too (its rules wait 1000 s): with the model's own
+    rules vosk closed a segment after 0.5 s of trailing silence, before the VAD ended the
+    utterance, and the n best readings of that segment were lost (the final result held
+    the empty tail and its score, so a command reading had no rival). The VAD and the
+    front end decide where an utterance ends.
+
+    The view is symlinks to the model with the two config files rewritten, in the user
+    cache dir.
     """
     import platformdirs
 
     path = path.resolve()
-    conf = path / "conf" / "mfcc.conf"
-    if not conf.is_file():
+    conf = path / "conf"
+    texts = {name: (conf / name).read_text() if (conf / name).is_file() else None for name in _VIEW_OPTIONS}
+    if texts["mfcc.conf"] is None:
         return path
-    text = conf.read_text()
-    if "--dither=0" in text.split():
-        return path
-    digest = hashlib.sha256(f"{path}\n{text}".encode()).hexdigest()[:12]
+    rewritten = {
+        name: (text or "").rstrip("\n") + "\n" + "".join(f"{o}\n" for o in options)
+        for name, options in _VIEW_OPTIONS.items()
+        if (text := texts[name]) is not None or name == "model.conf"
+    }
+    digest = hashlib.sha256("\n".join([str(path), *rewritten.values()]).encode()).hexdigest()[:12]
     view = Path(platformdirs.user_cache_dir("babi")) / "vosk-views" / f"{path.name}-{digest}"
-    if not (view / "conf" / "mfcc.conf").is_file():
+    if not all((view / "conf" / name).is_file() for name in rewritten):
         tmp = view.with_name(f"{view.name}.{os.getpid()}.tmp")
         shutil.rmtree(tmp, ignore_errors=True)
         (tmp / "conf").mkdir(parents=True)
         for entry in path.iterdir():
             if entry.name != "conf":
                 (tmp / entry.name).symlink_to(entry)
-        for entry in (path / "conf").iterdir():
-            if entry.name != "mfcc.conf":
+        for entry in conf.iterdir():
+            if entry.name not in rewritten:
                 (tmp / "conf" / entry.name).symlink_to(entry)
-        (tmp / "conf" / "mfcc.conf").write_text(text.rstrip("\n") + "\n--dither=0\n")
+        for name, text in rewritten.items():
+            (tmp / "conf" / name).write_text(text)
         try:
             tmp.rename(view)
         except OSError:
@@ -268,19 +294,25 @@ class Recognizer:
     commit must not queue behind it. Each thread is FIFO, so audio stays in order.
     """
 
-    def __init__(self, config: AsrConfig, phrases: list[str], *, alternatives: int = 0) -> None:
+    def __init__(
+        self, config: AsrConfig, phrases: list[str], *, alternatives: int = 0, cleaned_grammar: bool = False
+    ) -> None:
         self.config = config
         self.phrases = tuple(p for p in map(normalize_text, phrases) if p)
         """The grammar: command sentences (and sink words; repeats weigh), ``[unk]`` added."""
         if config.mode is not AsrMode.FREE and not self.phrases:
             raise ConfigError("grammar recognition needs at least one command phrase")
         self.alternatives = alternatives
+        self.cleaned_grammar = cleaned_grammar and config.mode is not AsrMode.FREE
+        """A second grammar recognizer hears the audio the free one hears (cleaned): its
+        readings are a second opinion on a command (`babi.voice.decision`)."""
         self._fed_s = 0.0
         self.stats = RecognizerStats()
         self._dither = Dither()
         self._lead_executor: ThreadPoolExecutor | None = None
         self._side_executor: ThreadPoolExecutor | None = None
         self._grammar: _Stream | None = None
+        self._grammar_cleaned: _Stream | None = None
         self._free: _Stream | None = None
         self._side_pending: list[asyncio.Future[Any]] = []
         self._stats_lock = threading.Lock()
@@ -306,7 +338,7 @@ class Recognizer:
                 executor.shutdown(wait=False, cancel_futures=True)
         self._lead_executor = self._side_executor = None
         self._side_pending.clear()
-        self._grammar = self._free = None
+        self._grammar = self._grammar_cleaned = self._free = None
 
     def _build(self, path: Path) -> None:
         import vosk
@@ -316,6 +348,8 @@ class Recognizer:
         if self.config.mode is not AsrMode.FREE:
             grammar = json.dumps([*self.phrases, UNK])
             self._grammar = _Stream(lambda: vosk.KaldiRecognizer(model, rate, grammar), self.alternatives)
+            if self.cleaned_grammar:
+                self._grammar_cleaned = _Stream(lambda: vosk.KaldiRecognizer(model, rate, grammar), self.alternatives)
         if self.config.mode is not AsrMode.GRAMMAR:
             self._free = _Stream(lambda: vosk.KaldiRecognizer(model, rate))
 
@@ -339,11 +373,14 @@ class Recognizer:
             with self._stats_lock:
                 self.stats.busy_s += dt
 
-    def _accept_lead(self, pcm: bytes) -> str:
+    def _accept_lead(self, pcm: bytes, cleaned: bytes) -> str:
         lead = self._lead
+        second = self._grammar_cleaned
 
         def accept() -> str:
             lead.accept(pcm)
+            if second is not None:
+                second.accept(cleaned)
             return lead.partial()
 
         text: str = self._timed(accept)
@@ -371,7 +408,7 @@ class Recognizer:
             )
         elif self._grammar is None:
             pcm = free_pcm
-        partial: str = await self._call(self._accept_lead, pcm)
+        partial: str = await self._call(self._accept_lead, pcm, free_pcm)
         self.stats.frames += 1
         self.stats.audio_s += len(pcm) / (2 * self.config.sample_rate)
         return partial
@@ -391,9 +428,20 @@ class Recognizer:
 
     async def finish_grammar(self) -> list[Alternative]:
         """Close the grammar recognizer's utterance: its n best readings (none in free mode)."""
+        readings, _ = await self.finish_grammars()
+        return readings
+
+    async def finish_grammars(self) -> tuple[list[Alternative], list[Alternative]]:
+        """Close the grammar recognizers' utterance: the n best readings of the audio as
+        it came and of the cleaned audio (none without `cleaned_grammar`)."""
         if self._grammar is None:
-            return []
-        readings: list[Alternative] = await self._call(self._timed, self._grammar.final)
+            return [], []
+        grammar, second = self._grammar, self._grammar_cleaned
+
+        def final() -> tuple[list[Alternative], list[Alternative]]:
+            return grammar.final(), second.final() if second is not None else []
+
+        readings: tuple[list[Alternative], list[Alternative]] = await self._call(self._timed, final)
         return readings
 
     async def finish_free(self) -> str | None:
@@ -437,6 +485,7 @@ class Recognizer:
         loop = asyncio.get_running_loop()
         for stream, executor in (
             (self._grammar, self._lead_executor),
+            (self._grammar_cleaned, self._lead_executor),
             (self._free, self._side_executor or self._lead_executor),
         ):
             if stream is None or executor is None:
@@ -452,6 +501,8 @@ class Recognizer:
         self._dirty = False
         if self._grammar is not None:
             await self._call(self._grammar.reset)
+        if self._grammar_cleaned is not None:
+            await self._call(self._grammar_cleaned.reset)
         if self._free is not None:
             if self._side_executor is not None:
                 await self._drain_side()
@@ -473,7 +524,7 @@ class Recognizer:
     @property
     def renewals(self) -> int:
         """How many times a KaldiRecognizer was replaced by a fresh one."""
-        return sum(s.renewals for s in (self._grammar, self._free) if s is not None)
+        return sum(s.renewals for s in (self._grammar, self._grammar_cleaned, self._free) if s is not None)
 
     @property
     def partial_mode(self) -> AsrMode:

@@ -12,7 +12,12 @@ of common words that gives chat somewhere to go, negation words among them, and
   that command (another command, or chat); it must reach ``-tolerance`` for the
   command's risk: a false "dance" or "open" moves the body, a false "stop" moves
   nothing, so commands with a motion get the stricter tolerance. A command may carry its
-  own (``Command.tolerance``), plugins' commands included.
+  own (``Command.tolerance``), plugins' commands included;
+- a second opinion: a moving command whose margin fell short still fires when the free
+  recognizer's text, which decodes the model's whole vocabulary on the noise-suppressed
+  audio, is close to one of that command's sentences (`DecisionConfig.free_agreement`,
+  a rapidfuzz ratio), closer than to any other command's, and holds no negation. It
+  costs the wait for the free text, only for those utterances.
 
 The decision is a pure function of the readings, so one utterance's audio gives one
 answer (the recognizer makes the readings deterministic, see `babi.voice.asr.Dither`).
@@ -25,8 +30,10 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from rapidfuzz import fuzz, process
+
 from babi.config import DecisionConfig
-from babi.intents import Intent, IntentMatcher
+from babi.intents import Intent, IntentMatcher, has_negation, normalize_text
 from babi.voice.asr import UNK, Alternative
 
 
@@ -44,6 +51,12 @@ class Decision:
     tolerance: float | None = None
     reading: str | None = None
     """The command reading that was weighed, accepted or not."""
+    agreement: float | None = None
+    """How close the free text came to the command reading's command (rapidfuzz ratio;
+    0 when it holds a negation; None: no second opinion asked)."""
+    cleaned_margin: float | None = None
+    """The same command's margin among the cleaned audio's readings (None: not asked, or
+    that command is not the first command reading there)."""
 
     @property
     def is_command(self) -> bool:
@@ -56,6 +69,13 @@ class CommandDecider:
     def __init__(self, matcher: IntentMatcher, config: DecisionConfig | None = None) -> None:
         self.matcher = matcher
         self.config = config or DecisionConfig()
+        by_sentence: dict[str, str] = {}
+        for sentence in matcher.grammar_sentences():
+            intent = matcher.match_whole(sentence)
+            if intent.command is not None:
+                by_sentence.setdefault(sentence, intent.command.name)
+        self._sentences = list(by_sentence)
+        self._names = list(by_sentence.values())
 
     def tolerance(self, intent: Intent) -> float:
         command = intent.command
@@ -79,9 +99,17 @@ class CommandDecider:
         """A decision on one text with no readings (a remote recognizer): the typed-text rule."""
         return Decision(self.matcher.match(text), text, None)
 
-    def decide(self, readings: Sequence[Alternative], free_text: str | None = None) -> Decision:
+    def decide(
+        self,
+        readings: Sequence[Alternative],
+        free_text: str | None = None,
+        cleaned: Sequence[Alternative] = (),
+    ) -> Decision:
         """`free_text`: the free recognizer's text, what chat gets; None without a free
-        recognizer (grammar mode), then chat gets the best grammar reading."""
+        recognizer (grammar mode), then chat gets the best grammar reading and no second
+        opinion is asked. `cleaned`: the second grammar recognizer's readings (of the
+        cleaned audio), if there is one."""
+        asked = free_text is not None
         if free_text is None:
             free_text = readings[0].text if readings else ""
         chat = self.matcher.match(free_text)
@@ -89,20 +117,63 @@ class CommandDecider:
             # The free text is chat by this decision; it must not become a command in
             # the intent stage either, so the command-looking text is kept out of it.
             chat = Intent("chat", chat.text, language=chat.language)
+        weighed = self._weigh(readings)
+        if weighed is None:
+            return Decision(chat, free_text, None)
+        reading, intent, margin = weighed
+        tolerance = self.tolerance(intent)
+        if margin >= -tolerance:
+            return Decision(intent, reading.text, margin, tolerance, reading.text)
+        if not asked or not self.seconds(intent):
+            return Decision(chat, free_text, margin, tolerance, reading.text)
+        text = normalize_text(free_text)
+        if has_negation(text):
+            return Decision(chat, free_text, margin, tolerance, reading.text, 0.0)
+        agreement = self.agreement(intent, text)
+        other = self._weigh(cleaned)
+        cleaned_margin = other[2] if other is not None and _name(other[1]) == _name(intent) else None
+        fires = agreement >= self.config.free_agreement > 0 or (
+            cleaned_margin is not None and margin + cleaned_margin >= 0
+        )
+        return Decision(
+            intent if fires else chat,
+            reading.text if fires else free_text,
+            margin,
+            tolerance,
+            reading.text,
+            agreement,
+            cleaned_margin,
+        )
+
+    def _weigh(self, readings: Sequence[Alternative]) -> tuple[Alternative, Intent, float] | None:
+        """The first reading that is a whole command sentence, its command, and its margin
+        over the best reading that is not that command."""
         parsed = [(r, self.command_in(r.text)) for r in readings]
         for reading, intent in parsed:
             if intent is None:
                 continue
-            name = intent.command.name if intent.command else None
-            rivals = [
-                r.score
-                for r, i in parsed
-                if r is not reading and (i is None or i.command is None or i.command.name != name)
-            ]
-            rival = max(rivals, default=-math.inf)
-            margin = reading.score - rival
-            tolerance = self.tolerance(intent)
-            if margin >= -tolerance:
-                return Decision(intent, reading.text, margin, tolerance, reading.text)
-            return Decision(chat, free_text, margin, tolerance, reading.text)
-        return Decision(chat, free_text, None)
+            name = _name(intent)
+            rival = max((r.score for r, i in parsed if r is not reading and _name(i) != name), default=-math.inf)
+            return reading, intent, reading.score - rival
+        return None
+
+    def seconds(self, intent: Intent) -> bool:
+        """Whether a second opinion may make `intent` a command when its margin fell short:
+        commands that move the body (stop keeps its own, wide tolerance alone)."""
+        command = intent.command
+        return command is not None and command.motion is not None and not command.stop
+
+    def agreement(self, intent: Intent, text: str) -> float:
+        """How close the free recognizer's `text` (normalized) is to `intent`'s command:
+        the best rapidfuzz ratio to one of its sentences (0-100), 0 if another command's
+        sentence is closer."""
+        if not text or not self._sentences:
+            return 0.0
+        best = process.extractOne(text, self._sentences, scorer=fuzz.ratio)
+        if best is None or self._names[best[2]] != _name(intent):
+            return 0.0
+        return float(best[1])
+
+
+def _name(intent: Intent | None) -> str | None:
+    return intent.command.name if intent is not None and intent.command is not None else None

@@ -7,8 +7,9 @@ Recognition only runs on speech: silence frames go to the VAD and nowhere else. 
 recognizers hear every utterance: a closed-vocabulary one whose grammar is the command
 sentences (phrases with fillers, from the intent matcher) plus a sink of common words,
 and the model's free recognizer for chat. What the utterance is, command or chat, is
-decided on the grammar recognizer's n best readings (`babi.voice.decision`); the free
-text is only what chat gets. An utterance whose grammar partial is a whole command
+decided on the grammar recognizer's n best readings (`babi.voice.decision`); when its
+margin falls short, the free text and a second grammar recognizer on the cleaned audio
+give a second opinion. The free text is otherwise only what chat gets. An utterance whose grammar partial is a whole command
 sentence ends after ``command_end_silence_ms`` of silence instead of the VAD's
 ``end_silence_ms``, and is decided at once: the command does not wait for the free
 recognizer.
@@ -166,10 +167,17 @@ class VoiceFrontEnd:
             "alternatives": self.decider.config.alternatives,
             "tolerance_moving": self.decider.config.tolerance_moving,
             "tolerance_still": self.decider.config.tolerance_still,
+            "free_agreement": self.decider.config.free_agreement,
+            "cleaned_grammar": self.cleaned_grammar,
             "end_silence_ms": self.vad_config.end_silence_ms,
             "command_end_silence_ms": self.asr_config.command_end_silence_ms,
             "language": self.matcher.language,
         }
+
+    @property
+    def cleaned_grammar(self) -> bool:
+        """Whether a second grammar recognizer hears the cleaned audio (it needs the cleaner)."""
+        return self.decider.config.cleaned_grammar and self.cleanup_config.enabled
 
     @property
     def recognizer(self) -> Recognizer | None:
@@ -177,10 +185,17 @@ class VoiceFrontEnd:
 
     async def run(self) -> None:
         recognizer = self._recognizer or Recognizer(
-            self.asr_config, self.grammar, alternatives=self.decider.config.alternatives
+            self.asr_config,
+            self.grammar,
+            alternatives=self.decider.config.alternatives,
+            cleaned_grammar=self.cleaned_grammar,
         )
         dispatcher = asyncio.create_task(self._dispatch(), name="babi-voice-dispatch")
-        self._settings = {**self.settings, "grammar_sentences": len(getattr(recognizer, "phrases", self.grammar))}
+        self._settings = {
+            **self.settings,
+            "grammar_sentences": len(getattr(recognizer, "phrases", self.grammar)),
+            "cleaned_grammar": getattr(recognizer, "cleaned_grammar", False),
+        }
         try:
             if self._owns_recognizer:
                 async with recognizer:
@@ -307,7 +322,7 @@ class VoiceFrontEnd:
             decision = self.decider.from_text(hyp.text)
             self._emit(utt, decision, hyp.grammar_text, hyp.free_text, frame, early, reason)
             return
-        readings = await asr.finish_grammar()
+        readings, cleaned = await asr.finish_grammars()
         decision = self.decider.decide(readings)
         if decision.is_command:
             free = asr.finish_free_later()
@@ -315,7 +330,7 @@ class VoiceFrontEnd:
             await free
             return
         free_text = await asr.finish_free()
-        decision = self.decider.decide(readings, free_text)
+        decision = self.decider.decide(readings, free_text, cleaned)
         self._emit(utt, decision, readings[0].text if readings else None, free_text, frame, early, reason)
 
     def _emit(

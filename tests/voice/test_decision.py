@@ -52,9 +52,45 @@ def test_a_commands_own_tolerance_wins() -> None:
     assert not decider.decide(readings(("weigh", 100.0), ("dance", 98.0)), "weigh").is_command
 
 
-def test_chat_whose_free_text_looks_like_a_command_stays_chat() -> None:
-    d = DECIDER.decide(readings(("them", 100.0), ("dance", 96.0)), "dance")
+def test_chat_whose_free_text_looks_like_a_command_stays_chat_without_the_second_opinion() -> None:
+    decider = CommandDecider(IntentMatcher(DEFAULT_COMMANDS), DecisionConfig(free_agreement=0))
+    d = decider.decide(readings(("them", 100.0), ("dance", 96.0)), "dance")
     assert not d.is_command and d.intent.kind == "chat" and d.text == "dance"
+
+
+def test_the_free_text_agreeing_makes_a_short_margin_a_command() -> None:
+    d = DECIDER.decide(readings(("them", 100.0), ("dance", 96.0)), "dance please")
+    assert d.is_command and d.intent.command and d.intent.command.name == "dance"
+    assert d.margin == -4.0 and d.agreement == 100.0 and d.text == "dance"
+
+
+def test_the_free_text_must_be_close_to_that_command_and_to_no_other() -> None:
+    short = readings(("them", 100.0), ("dance", 96.0))
+    assert not DECIDER.decide(short, "then").is_command
+    d = DECIDER.decide(short, "sing a song")
+    assert not d.is_command and d.agreement == 0.0
+    assert not DECIDER.decide(readings(("them", 100.0), ("dance", 80.0)), "hands").is_command
+
+
+def test_a_negation_in_the_free_text_gives_no_second_opinion() -> None:
+    d = DECIDER.decide(readings(("don't dance", 100.0), ("dance", 96.0)), "don't dance")
+    assert not d.is_command and d.agreement == 0.0 and d.text == "don't dance"
+    assert not DECIDER.decide(readings(("no open", 100.0), ("open", 95.0)), "please do not open").is_command
+
+
+def test_the_cleaned_audio_s_readings_can_make_up_the_margin() -> None:
+    raw = readings(("them", 100.0), ("dance", 98.0))
+    d = DECIDER.decide(raw, "then", cleaned=readings(("dance please", 90.0), ("them", 87.0)))
+    assert d.is_command and d.cleaned_margin == 3.0 and d.margin == -2.0
+    assert not DECIDER.decide(raw, "then", cleaned=readings(("dance", 90.0), ("them", 91.0))).is_command
+    assert not DECIDER.decide(raw, "then", cleaned=readings(("sing", 90.0), ("them", 80.0))).is_command
+    assert not DECIDER.decide(raw, "don't", cleaned=readings(("dance", 90.0), ("them", 80.0))).is_command
+    assert not DECIDER.decide(raw, None, cleaned=readings(("dance", 90.0), ("them", 80.0))).is_command
+
+
+def test_commands_that_move_nothing_keep_their_tolerance_alone() -> None:
+    d = DECIDER.decide(readings(("top", 100.0), ("stop", 95.0)), "stop")
+    assert not d.is_command and d.agreement is None
 
 
 def test_the_only_reading_has_an_infinite_margin() -> None:
