@@ -286,6 +286,7 @@ class IntentMatcher:
         self._after = tuple(dict.fromkeys(normalize_text(f) for f in self.fillers.after if normalize_text(f)))
         self._whole: re.Pattern[str] | None = None
         self._stop_scan: re.Pattern[str] | None = None
+        self._phrase_scan: re.Pattern[str] | None = None
         if not self._by_phrase:
             return
         cjk = any(_is_cjk(p) for p in self._by_phrase)
@@ -304,12 +305,8 @@ class IntentMatcher:
         self._whole = re.compile(f"^{before}(?P<phrase>{_alternation(self._by_phrase)}){after}$")
         stops = [p for p, c in self._by_phrase.items() if c.stop]
         if stops:
-            alternatives = []
-            for phrase in sorted(stops, key=len, reverse=True):
-                left = "" if _is_cjk(phrase[0]) else r"(?<!\w)"
-                right = "" if _is_cjk(phrase[-1]) else r"(?!\w)"
-                alternatives.append(f"{left}{re.escape(phrase)}{right}")
-            self._stop_scan = re.compile(f"(?=({'|'.join(alternatives)}))")
+            self._stop_scan = _scan(stops)
+        self._phrase_scan = _scan(list(self._by_phrase))
 
     def match(self, text: str) -> Intent:
         normalized = normalize_text(text)
@@ -353,6 +350,17 @@ class IntentMatcher:
             sentences += [f"{phrase} {a}" for a in after]
         return sentences
 
+    def negates(self, text: str) -> bool:
+        """Whether `text` holds a negation word, or negates one of the command phrases it
+        holds ("you should not turn around"): such a recognizer's text does not vouch for
+        a command."""
+        normalized = normalize_text(text)
+        if has_negation(normalized):
+            return True
+        if self._phrase_scan is None:
+            return False
+        return any(self._negated(normalized, m.start(1), m.group(1)) for m in self._phrase_scan.finditer(normalized))
+
     @staticmethod
     def _negated(text: str, start: int, phrase: str) -> bool:
         before = text[:start]
@@ -360,6 +368,16 @@ class IntentMatcher:
             return False
         pattern = _ZH_NEGATION if _is_cjk(phrase[0]) else _EN_NEGATION
         return pattern.search(before) is not None
+
+
+def _scan(phrases: list[str]) -> re.Pattern[str]:
+    """Finds each of `phrases` (longest first) as whole words anywhere, overlaps included."""
+    alternatives = []
+    for phrase in sorted(phrases, key=len, reverse=True):
+        left = "" if _is_cjk(phrase[0]) else r"(?<!\w)"
+        right = "" if _is_cjk(phrase[-1]) else r"(?!\w)"
+        alternatives.append(f"{left}{re.escape(phrase)}{right}")
+    return re.compile(f"(?=({'|'.join(alternatives)}))")
 
 
 def merge_commands(*lists: Iterable[Command]) -> list[Command]:

@@ -262,3 +262,24 @@ def test_any_text_gives_an_intent(text):
 )
 def test_phrase_in_any_frame_matches(phrase, before, after):
     assert EN.match(before + phrase + after).kind == "command"
+
+
+@pytest.mark.parametrize(
+    "text, negates",
+    [
+        ("you should not turn around", True),
+        ("please do not open", True),
+        ("don't", True),
+        ("i never sing", True),
+        ("not dance", True),
+        ("不要跳舞", True),
+        # The free recognizer hears "nod" as "not": a bare "not" before no command is none.
+        ("not please", False),
+        ("can you not", False),
+        ("open up please", False),
+        ("is the shop open today", False),
+        ("", False),
+    ],
+)
+def test_negates_finds_negation_words_and_negated_phrases(text: str, negates: bool) -> None:
+    assert IntentMatcher(DEFAULT_COMMANDS).negates(text) is negates

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 from rapidfuzz import fuzz, process
 
 from babi.config import DecisionConfig
-from babi.intents import Intent, IntentMatcher, has_negation, normalize_text
+from babi.intents import Intent, IntentMatcher, normalize_text
 from babi.voice.asr import UNK, Alternative
 
 
@@ -127,7 +127,7 @@ class CommandDecider:
         if not asked or not self.seconds(intent):
             return Decision(chat, free_text, margin, tolerance, reading.text)
         text = normalize_text(free_text)
-        if has_negation(text):
+        if self.matcher.negates(text):
             return Decision(chat, free_text, margin, tolerance, reading.text, 0.0)
         agreement = self.agreement(intent, text)
         other = self._weigh(cleaned)

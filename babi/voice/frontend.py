@@ -72,6 +72,10 @@ class Heard:
     margin: float | None = None
     """The command reading's score margin (`babi.voice.decision.Decision.margin`)."""
     tolerance: float | None = None
+    agreement: float | None = None
+    """The second opinion of the free text (`babi.voice.decision.Decision.agreement`)."""
+    cleaned_margin: float | None = None
+    """The second opinion of the cleaned audio (`Decision.cleaned_margin`)."""
     settings: Mapping[str, object] = field(default_factory=dict)
     """The front end's effective settings (noise suppression, grammar size, ...)."""
 
@@ -382,6 +386,8 @@ class VoiceFrontEnd:
                 intent=intent,
                 margin=decision.margin,
                 tolerance=decision.tolerance,
+                agreement=decision.agreement,
+                cleaned_margin=decision.cleaned_margin,
                 settings=self._settings,
             )
         )

@@ -33,6 +33,10 @@ class UtteranceRecord:
     margin: float | None = None
     """The command reading's score margin over the best other reading (docs/voice.md)."""
     tolerance: float | None = None
+    agreement: float | None = None
+    """The free text's closeness to the command when a second opinion was asked (0-100)."""
+    cleaned_margin: float | None = None
+    """The same command's margin on the cleaned audio, when a second opinion was asked."""
     settings: dict[str, Any] = field(default_factory=dict)
     """The front end's effective settings: noise suppression, grammar size, tolerances."""
     extra: dict[str, Any] = field(default_factory=dict)
@@ -70,7 +74,13 @@ def record_from(heard: Heard, *, paced: bool) -> UtteranceRecord:
         barge_in=heard.barge_in,
         intent=heard.intent.kind if heard.intent else None,
         command=heard.intent.command.name if heard.intent and heard.intent.command else None,
-        margin=None if heard.margin is None or not math.isfinite(heard.margin) else round(heard.margin, 3),
+        margin=_finite(heard.margin),
         tolerance=heard.tolerance,
+        agreement=None if heard.agreement is None else round(heard.agreement, 1),
+        cleaned_margin=_finite(heard.cleaned_margin),
         settings=dict(heard.settings),
     )
+
+
+def _finite(value: float | None) -> float | None:
+    return None if value is None or not math.isfinite(value) else round(value, 3)

@@ -143,3 +143,31 @@ def test_renewal_and_command_silence_settings_are_checked() -> None:
         AsrConfig(renew_after_s=-1)
     with pytest.raises(ConfigError, match="voice.asr.command_end_silence_ms: must be 0..10000"):
         AsrConfig(command_end_silence_ms=-5)
+
+
+async def test_the_cleaned_grammar_hears_the_cleaned_audio_beside_the_raw(model_path: Path) -> None:
+    """`cleaned_grammar`: a second grammar recognizer fed what the free one hears; its
+    readings are its own (other audio, other scores), renewed with the others."""
+    from babi.config import CleanupConfig
+    from babi.voice.cleanup import AudioCleaner
+
+    pcm = clip("open", "en-gb", 170, 10.0, seed=3).pcm
+    cleaner = AudioCleaner(CleanupConfig(noise_suppression=4))
+    config = AsrConfig(model_path=model_path, mode="grammar", renew_after_s=0.5)
+    async with Recognizer(config, list(PHRASES), alternatives=5, cleaned_grammar=True) as rec:
+        assert rec.cleaned_grammar
+        for i in range(0, len(pcm) - 959, 960):
+            await rec.accept(pcm[i : i + 960], cleaner.process(pcm[i : i + 960]))
+        raw, cleaned = await rec.finish_grammars()
+        assert raw and cleaned
+        assert raw[0].text == cleaned[0].text == "open"
+        assert raw[0].score != cleaned[0].score
+        await rec.finish_free()
+        await rec.accept(pcm[:960])
+        assert rec.renewals == 2
+    async with Recognizer(config, list(PHRASES), alternatives=5) as rec:
+        assert not rec.cleaned_grammar
+        for i in range(0, len(pcm) - 959, 960):
+            await rec.accept(pcm[i : i + 960], cleaner.process(pcm[i : i + 960]))
+        alone, none = await rec.finish_grammars()
+        assert none == [] and alone[0].text == "open"

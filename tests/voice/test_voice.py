@@ -59,7 +59,9 @@ async def test_commands_are_recognized_across_voices_and_noise(model_path: Path)
     misses = []
     names = {"open": "open", "close": "close", "come on": "come_on", "do a dance": "dance", "sing a song": "sing"}
     probe = VoiceFrontEnd(PcmBufferSource(b""), on_heard=Collector())
-    async with Recognizer(AsrConfig(model_path=model_path), probe.grammar, alternatives=10) as rec:
+    async with Recognizer(
+        AsrConfig(model_path=model_path), probe.grammar, alternatives=10, cleaned_grammar=probe.cleaned_grammar
+    ) as rec:
         for seed, (snr_db, (voice, rate), command) in enumerate(
             (s, v, c) for s in (None, 20.0) for v in VOICES for c in commands
         ):
