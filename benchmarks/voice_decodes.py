@@ -11,8 +11,12 @@ grammar views, the partial text after every frame.
     python benchmarks/voice_decodes.py --split tune --views grammar grammar_ns free_ns
     python benchmarks/voice_decodes.py --split tune --views commands --limit 2
 
-Records: ``~/.cache/babi/voice-decodes/<split>/<view>.jsonl`` (one line per clip, keyed
-by the corpus key), computed only for clips missing from the file.
+Records: ``~/.cache/babi/voice-decodes/<split>/<view>-<digest>.jsonl`` (one line per
+clip, keyed by the corpus key; ``$BABI_DECODES_DIR`` instead of the cache dir), computed
+only for clips missing from the file. The digest covers the model view (`model_view`:
+dither and endpointer options), the audio, the n-best size and the grammar's sentences,
+so a change to any of them starts a new file. The sweeps of docs/voice.md ("Second
+round") read these records (`load`).
 """
 
 from __future__ import annotations
