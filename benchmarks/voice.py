@@ -319,7 +319,7 @@ async def run_paced(
             wav = Path(tmp) / "clip.wav"
             for item in items:
                 _write_wav(wav, item.pcm)
-                records = await listen_file(
+                records, _dropped = await listen_file(
                     wav,
                     config.voice,
                     daemon.intents,
@@ -373,7 +373,7 @@ async def _idle(config: Any, daemon: Any, tmp: Path, seconds: float) -> dict[str
         wav = tmp / f"{label}.wav"
         _write_wav(wav, pcm)
         cpu0, wall0 = time.process_time(), time.perf_counter()
-        records = await listen_file(
+        records, _dropped = await listen_file(
             wav,
             config.voice,
             daemon.intents,
@@ -688,6 +688,10 @@ def main(argv: list[str] | None = None) -> int:
     outcomes = run_fast(args.split, items, args, progress)
     summary: dict[str, Any] = {"split": args.split, **summarize(outcomes)}
     summary["fast_wall_s"] = round(time.perf_counter() - t0, 1)
+    if args.records:
+        # Written now: the paced part takes as long again, and the unpaced figures stand alone.
+        Path(args.records).write_text("".join(json.dumps(asdict(o)) + "\n" for o in outcomes))
+    print(json.dumps({"unpaced": summary}), file=sys.stderr, flush=True)
     if not args.fast:
         paced_items = _sample_paced(items, args.paced_per_cell)
         paced, figures = asyncio.run(run_paced(paced_items, args, progress))
