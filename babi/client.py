@@ -41,7 +41,10 @@ def request_sync(path: Path, payload: dict[str, Any], *, timeout: float = 30.0) 
     with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as sock:
         _connect(sock, path, deadline, timeout)
         try:
-            sock.sendall(json.dumps(payload, ensure_ascii=False).encode() + b"\n")
+            try:
+                sock.sendall(json.dumps(payload, ensure_ascii=False).encode() + b"\n")
+            except (BrokenPipeError, ConnectionResetError):
+                pass  # a daemon at its connection cap answers busy and closes before reading
             reply = bytearray()
             while b"\n" not in reply:
                 sock.settimeout(max(deadline - time.monotonic(), 1e-3))

@@ -41,6 +41,8 @@ MAX_INT_DIGITS = 30
 Handler = Callable[[dict[str, Any]], Awaitable[dict[str, Any]]]
 
 _OUT_OF_RESOURCES = {errno.EMFILE, errno.ENFILE, errno.ENOBUFS, errno.ENOMEM}
+_REFUSED_LINGER_S = 1.0
+_REFUSED_LINGER_MAX = 256
 
 
 class ControlError(BabiError):
@@ -136,6 +138,7 @@ class ControlServer:
         self._bound: tuple[int, int] | None = None
         self._accepting: asyncio.Task[Any] | None = None
         self._clients: set[asyncio.Task[None]] = set()
+        self._refused_open: set[socket.socket] = set()
 
     @property
     def lock_path(self) -> Path:
@@ -181,6 +184,9 @@ class ControlServer:
             task.cancel()
         if self._clients:
             await asyncio.wait(set(self._clients))
+        for conn in self._refused_open:
+            conn.close()
+        self._refused_open.clear()
         if self._sock is not None:
             self._sock.close()
             self._sock = None
@@ -301,10 +307,22 @@ class ControlServer:
                     )
                 )
             )
+            conn.shutdown(socket.SHUT_WR)
         except OSError:
-            pass
-        finally:
             conn.close()
+            return
+        # Closed a moment later, not at once: a client that writes its request after the
+        # answer arrived would otherwise get a broken pipe instead of reading "busy".
+        if len(self._refused_open) >= _REFUSED_LINGER_MAX:
+            conn.close()
+            return
+        self._refused_open.add(conn)
+
+        def close() -> None:
+            self._refused_open.discard(conn)
+            conn.close()
+
+        asyncio.get_running_loop().call_later(_REFUSED_LINGER_S, close)
 
     async def _serve_socket(self, conn: socket.socket) -> None:
         try:

@@ -38,7 +38,10 @@ CHATS = [
 async def say(reader: asyncio.StreamReader, writer: asyncio.StreamWriter, text: str) -> tuple[dict, float, float]:
     t0 = time.monotonic()
     writer.write(json.dumps({"type": "say", "text": text}).encode() + b"\n")
-    await writer.drain()
+    try:
+        await writer.drain()
+    except ConnectionError:
+        pass  # a refused connection: the daemon's busy answer is already in the reader
     reply = json.loads(await reader.readline())
     return reply, t0, time.monotonic()
 

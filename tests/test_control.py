@@ -135,6 +135,21 @@ async def test_connections_beyond_the_cap_are_answered_busy_and_served_again_lat
     assert answers == [{"ok": True, "echo": "x"}]
 
 
+async def test_a_client_that_writes_after_the_busy_answer_still_reads_it(server: ControlServer) -> None:
+    held = [await asyncio.open_unix_connection(str(server.path)) for _ in range(4)]
+    await asyncio.sleep(0.05)
+    reader, writer = await asyncio.open_unix_connection(str(server.path))
+    async with asyncio.timeout(3):
+        first = await reader.readline()  # the answer arrives before the request is written
+        writer.write(b'{"type": "echo", "text": "x"}\n')
+        await writer.drain()  # no broken pipe: the refused connection is not closed at once
+        assert await reader.read() == b""
+    writer.close()
+    assert b"busy" in first and b"max_connections" in first
+    for _, held_writer in held:
+        held_writer.close()
+
+
 async def test_a_second_server_leaves_the_first_ones_socket_alone(server: ControlServer) -> None:
     before = os.lstat(server.path)
     second = ControlServer(server.path, HANDLERS)
