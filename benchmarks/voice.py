@@ -99,6 +99,17 @@ def rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
+DECISION_KNOBS = (
+    "tolerance_moving",
+    "tolerance_still",
+    "sink_words",
+    "command_weight",
+    "free_agreement",
+    "cleaned_grammar",
+)
+"""The `[voice.decision]` settings the command line can override."""
+
+
 def _voice_config(args: argparse.Namespace, *, grammar_only: bool) -> Any:
     from babi.config import AsrMode, VoiceConfig
 
@@ -112,18 +123,7 @@ def _voice_config(args: argparse.Namespace, *, grammar_only: bool) -> Any:
         }
     )
     decision = base.decision.model_copy(
-        update={
-            k: getattr(args, k)
-            for k in (
-                "tolerance_moving",
-                "tolerance_still",
-                "sink_words",
-                "command_weight",
-                "free_agreement",
-                "cleaned_grammar",
-            )
-            if getattr(args, k) is not None
-        }
+        update={k: getattr(args, k) for k in DECISION_KNOBS if getattr(args, k) is not None}
     )
     ns = base.noise_suppression if args.noise_suppression is None else args.noise_suppression
     return base.model_copy(update={"asr": asr, "decision": decision, "noise_suppression": ns})
@@ -218,18 +218,7 @@ def run_fast(split: str, items: list[Item], args: argparse.Namespace, progress: 
     index = {it.key: i for i, it in enumerate(_split_items(split))}
     indices = [index[it.key] for it in items]
     knobs = {
-        k: getattr(args, k)
-        for k in (
-            "command_end_silence_ms",
-            "tolerance_moving",
-            "tolerance_still",
-            "sink_words",
-            "command_weight",
-            "free_agreement",
-            "cleaned_grammar",
-            "noise_suppression",
-            "grammar_only",
-        )
+        k: getattr(args, k) for k in ("command_end_silence_ms", *DECISION_KNOBS, "noise_suppression", "grammar_only")
     }
     chunks = [indices[i : i + 40] for i in range(0, len(indices), 40)]
     bar = None
