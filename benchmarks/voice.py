@@ -155,7 +155,6 @@ async def _hear_fast(items: list[Item], config: Any, matcher: Any) -> list[Outco
     from babi.voice.asr import Recognizer
     from babi.voice.capture import PcmBufferSource
     from babi.voice.frontend import VoiceFrontEnd
-    from babi.voice.record import record_from
 
     probe = VoiceFrontEnd(
         PcmBufferSource(b"", realtime=False),
@@ -167,27 +166,33 @@ async def _hear_fast(items: list[Item], config: Any, matcher: Any) -> list[Outco
     recognizer = Recognizer(
         config.asr, probe.grammar, alternatives=config.decision.alternatives, cleaned_grammar=probe.cleaned_grammar
     )
-    outcomes = []
     async with recognizer:
-        for item in items:
-            records: list[Any] = []
+        return [await _hear_one(item, config, matcher, paced=False, recognizer=recognizer) for item in items]
 
-            async def on_heard(heard: Any, records: list[Any] = records) -> None:
-                records.append(record_from(heard, paced=False))
 
-            front = VoiceFrontEnd(
-                PcmBufferSource(item.pcm, realtime=False),
-                config.vad,
-                config.asr,
-                commands=matcher,
-                on_heard=on_heard,
-                recognizer=recognizer,
-                cleanup=config.cleanup,
-                decision=config.decision,
-            )
-            await front.run()
-            outcomes.append(_fill(_outcome(item), item, records))
-    return outcomes
+async def _hear_one(item: Item, config: Any, matcher: Any, *, paced: bool, recognizer: Any = None) -> Outcome:
+    """One clip through a front end of its own, in real time (`paced`) or as fast as it decodes."""
+    from babi.voice.capture import PcmBufferSource
+    from babi.voice.frontend import VoiceFrontEnd
+    from babi.voice.record import record_from
+
+    records: list[Any] = []
+
+    async def on_heard(heard: Any) -> None:
+        records.append(record_from(heard, paced=paced))
+
+    front = VoiceFrontEnd(
+        PcmBufferSource(item.pcm, realtime=paced),
+        config.vad,
+        config.asr,
+        commands=matcher,
+        on_heard=on_heard,
+        recognizer=recognizer,
+        cleanup=config.cleanup,
+        decision=config.decision,
+    )
+    await front.run()
+    return _fill(_outcome(item), item, records)
 
 
 async def _ignore(_: Any) -> None:
@@ -476,29 +481,7 @@ def determinism(items: list[Item], args: argparse.Namespace, runs: int = 10) -> 
 
 
 async def _hear_paced_standalone(items: list[Item], config: Any, matcher: Any) -> list[Outcome]:
-    from babi.voice.capture import PcmBufferSource
-    from babi.voice.frontend import VoiceFrontEnd
-    from babi.voice.record import record_from
-
-    outcomes = []
-    for item in items:
-        records: list[Any] = []
-
-        async def on_heard(heard: Any, records: list[Any] = records) -> None:
-            records.append(record_from(heard, paced=True))
-
-        front = VoiceFrontEnd(
-            PcmBufferSource(item.pcm, realtime=True),
-            config.vad,
-            config.asr,
-            commands=matcher,
-            on_heard=on_heard,
-            cleanup=config.cleanup,
-            decision=config.decision,
-        )
-        await front.run()
-        outcomes.append(_fill(_outcome(item), item, records))
-    return outcomes
+    return [await _hear_one(item, config, matcher, paced=True) for item in items]
 
 
 def _pct(values: Iterable[float | None]) -> dict[str, Any]:
