@@ -9,7 +9,9 @@ machine loads both alike; each record carries the daemon's own "end of speech ->
 code" (loop time of the last speech frame -> the code handed to the transport).
 
 Nothing here is tuned: both paths use the defaults, so there is no tuning split to keep
-apart; the target is the issue's (Wyoming p50 and p95 within +30 ms of local).
+apart; the target is the issue's (Wyoming p50 and p95 within +30 ms of local), judged on
+the clips both paths heard as commands in the same round, so that both figures are over
+the same utterances.
 
     python benchmarks/wyoming_asr.py                # 2 rounds per path, ~6 min, table + PNG
     python benchmarks/wyoming_asr.py --rounds 1 --quick --json
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import bisect
 import json
 import os
 import signal
@@ -45,16 +48,33 @@ VOICES = [("en-us", 160), ("en-gb", 170), ("en+f3", 140)]
 TARGET_MS = 30.0
 
 
-def corpus(quick: bool) -> tuple[bytes, list[str]]:
+def corpus(quick: bool) -> tuple[bytes, list[str], list[float]]:
+    """The WAV's audio, each clip's text, and where each clip starts (seconds)."""
     snrs = [None] if quick else [None, 20.0]
-    pcm, texts = [], []
+    pcm, texts, starts = [], [], []
+    at = 0.0
     for snr in snrs:
         for voice, rate in VOICES:
             for i, text in enumerate(COMMANDS):
-                pcm.append(make_clip(text, voice=voice, rate=rate, snr_db=snr, seed=i).pcm)
-                pcm.append(silence(0.4))
+                clip = make_clip(text, voice=voice, rate=rate, snr_db=snr, seed=i).pcm
+                starts.append(at)
+                pcm += [clip, silence(0.4)]
+                at += (len(clip) + len(pcm[-1])) / (2 * SAMPLE_RATE)
                 texts.append(text)
-    return b"".join(pcm), texts
+    return b"".join(pcm), texts, starts
+
+
+def by_clip(records: list[dict[str, Any]], starts: list[float]) -> dict[int, float]:
+    """Clip index -> end of speech -> first code, for the clips a pass heard as a command
+    (the first such utterance of each clip)."""
+    firsts: dict[int, float] = {}
+    for r in records:
+        first = r["extra"].get("timings_ms", {}).get("first_code")
+        if first is None:
+            continue
+        clip = bisect.bisect_right(starts, r["speech_start_s"]) - 1
+        firsts.setdefault(clip, first)
+    return firsts
 
 
 def write_wav(path: Path, pcm: bytes) -> None:
@@ -134,7 +154,7 @@ def stats(values: list[float]) -> dict[str, float | int | None]:
 
 
 async def run(args: argparse.Namespace) -> dict[str, Any]:
-    pcm, texts = corpus(args.quick)
+    pcm, texts, starts = corpus(args.quick)
     results: dict[str, list[dict[str, Any]]] = {"local": [], "wyoming": []}
     passes: dict[str, list[list[dict[str, Any]]]] = {"local": [], "wyoming": []}
     with tempfile.TemporaryDirectory(prefix="babi-bench-wyoming-") as d:
@@ -202,16 +222,15 @@ async def run(args: argparse.Namespace) -> dict[str, Any]:
         }
         summary[name]["_first"] = first
     summary["wyoming_service"] = fallbacks
-    # The same clip on both paths, where both heard the same utterances in a pass.
-    deltas = []
+    # The same clip in the same round on both paths, where both heard it as a command.
+    deltas, local_paired, remote_paired = [], [], []
     for mine, theirs in zip(passes["local"], passes["wyoming"], strict=True):
-        if [r["text"] for r in mine] != [r["text"] for r in theirs]:
-            continue
-        for a, b in zip(mine, theirs, strict=True):
-            ta, tb = (r["extra"].get("timings_ms", {}).get("first_code") for r in (a, b))
-            if ta is not None and tb is not None:
-                deltas.append(tb - ta)
-    summary["paired_delta_ms"] = stats(deltas)
+        a, b = by_clip(mine, starts), by_clip(theirs, starts)
+        for clip in sorted(a.keys() & b.keys()):
+            local_paired.append(a[clip])
+            remote_paired.append(b[clip])
+            deltas.append(b[clip] - a[clip])
+    summary["paired"] = {"local": stats(local_paired), "wyoming": stats(remote_paired), "delta": stats(deltas)}
     summary["same_texts_on_both_paths"] = all(
         [r["text"] for r in x] == [r["text"] for r in y]
         for x, y in zip(passes["local"], passes["wyoming"], strict=True)
@@ -223,8 +242,13 @@ async def run(args: argparse.Namespace) -> dict[str, Any]:
             "p95": round(wp["p95"] - lp["p95"], 1),
             "mean": round(wp["mean"] - lp["mean"], 1),
         }
+    pl, pw = summary["paired"]["local"], summary["paired"]["wyoming"]
+    if pl["p50"] is not None and pw["p50"] is not None:
+        summary["paired_delta_ms"] = {"p50": round(pw["p50"] - pl["p50"], 1), "p95": round(pw["p95"] - pl["p95"], 1)}
         summary["target_delta_ms"] = TARGET_MS
-        summary["within_target"] = summary["delta_ms"]["p50"] <= TARGET_MS and summary["delta_ms"]["p95"] <= TARGET_MS
+        summary["within_target"] = (
+            summary["paired_delta_ms"]["p50"] <= TARGET_MS and summary["paired_delta_ms"]["p95"] <= TARGET_MS
+        )
     return summary
 
 
@@ -276,16 +300,19 @@ def main() -> int:
         )
     if "delta_ms" in summary:
         d = summary["delta_ms"]
+        print(f"all commands heard, wyoming - local: p50 {d['p50']:+} ms, p95 {d['p95']:+} ms, mean {d['mean']:+} ms")
+    paired = summary["paired"]
+    if paired["delta"]["n"]:
+        pl, pw, pd = paired["local"], paired["wyoming"], paired["delta"]
+        print(f"the same clips, heard as commands on both paths in the same round (n={pd['n']}):")
+        print(f"  local   p50 {pl['p50']} ms, p95 {pl['p95']} ms;  wyoming p50 {pw['p50']} ms, p95 {pw['p95']} ms")
         verdict = "within" if summary["within_target"] else "NOT within"
+        d = summary["paired_delta_ms"]
         print(
-            f"wyoming - local: p50 {d['p50']:+} ms, p95 {d['p95']:+} ms, mean {d['mean']:+} ms ({verdict} +{TARGET_MS:g} ms)"
+            f"  wyoming - local: p50 {d['p50']:+} ms, p95 {d['p95']:+} ms ({verdict} +{TARGET_MS:g} ms); "
+            f"per clip median {pd['p50']:+} ms, p95 {pd['p95']:+} ms"
         )
-    p = summary["paired_delta_ms"]
-    if p["n"]:
-        print(
-            f"per clip (n={p['n']}), wyoming - local: median {p['p50']:+} ms, p95 {p['p95']:+} ms, "
-            f"mean {p['mean']:+} ms; both paths heard the same texts: {summary['same_texts_on_both_paths']}"
-        )
+    print(f"both paths heard the same texts in every round: {summary['same_texts_on_both_paths']}")
     print(f"Wyoming service: {summary['wyoming_service']}")
     return 0
 

@@ -27,7 +27,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
-from typing import Any, Self
+from typing import Any, Protocol, Self
 
 from babi.config import AsrConfig, AsrMode
 from babi.errors import ConfigError, ModelError
@@ -65,6 +65,50 @@ class Hypothesis:
     @property
     def is_empty(self) -> bool:
         return not self.text
+
+
+class StreamingRecognizer(Protocol):
+    """What the voice front end needs of a recognizer: `Recognizer` (local vosk), a remote
+    Wyoming service (`babi.wyoming.asr_client.WyomingRecognizer`), or the two behind each
+    other (`babi.voice.fallback.FallbackRecognizer`).
+
+    Finishing comes in two steps, because the two recognizers finish at different times:
+    the grammar readings decide a command, and the command must not wait for the free
+    text, which only chat (or a second opinion) needs."""
+
+    async def __aenter__(self) -> Self: ...
+
+    async def __aexit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None: ...
+
+    async def begin(self) -> None: ...
+
+    async def accept(self, pcm: bytes, free_pcm: bytes | None = None) -> str:
+        """Feed audio; the running (grammar) text. `free_pcm`: the same audio cleaned."""
+        ...
+
+    async def finish_grammars(self) -> tuple[list[Alternative], list[Alternative]]:
+        """The n best readings of the audio as it came and of the cleaned audio."""
+        ...
+
+    def finish_free_later(self) -> asyncio.Future[str | None]:
+        """The free recognizer's text, queued behind `finish_grammars`; await it before
+        the next `begin`."""
+        ...
+
+    async def finish_free(self) -> str | None: ...
+
+    async def reset(self) -> None: ...
+
+
+class RecognizerFactory(Protocol):
+    """How a front end gets its recognizer for its grammar: `Recognizer` itself, or the
+    daemon's remote-with-local-fallback (``voice.asr.backend = "wyoming"``)."""
+
+    def __call__(
+        self, config: AsrConfig, phrases: list[str], *, alternatives: int = 0, cleaned_grammar: bool = False
+    ) -> StreamingRecognizer: ...
 
 
 def strip_unk(text: str) -> str:
@@ -525,8 +569,3 @@ class Recognizer:
     def renewals(self) -> int:
         """How many times a KaldiRecognizer was replaced by a fresh one."""
         return sum(s.renewals for s in (self._grammar, self._grammar_cleaned, self._free) if s is not None)
-
-    @property
-    def partial_mode(self) -> AsrMode:
-        """Which recognizer `accept`'s partial text comes from."""
-        return AsrMode.GRAMMAR if self.config.mode is not AsrMode.FREE else AsrMode.FREE

@@ -95,10 +95,6 @@ class CommandDecider:
         intent = self.matcher.match_whole(text)
         return intent if intent.is_command else None
 
-    def from_text(self, text: str) -> Decision:
-        """A decision on one text with no readings (a remote recognizer): the typed-text rule."""
-        return Decision(self.matcher.match(text), text, None)
-
     def decide(
         self,
         readings: Sequence[Alternative],

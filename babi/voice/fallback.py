@@ -18,32 +18,10 @@ import logging
 from types import TracebackType
 from typing import Protocol, Self
 
-from babi.config import AsrMode
 from babi.errors import ServiceError
-from babi.voice.asr import Hypothesis
+from babi.voice.asr import Alternative, StreamingRecognizer
 
 log = logging.getLogger(__name__)
-
-
-class StreamingRecognizer(Protocol):
-    """What the voice front end needs of a recognizer (`babi.voice.asr.Recognizer` is one)."""
-
-    async def __aenter__(self) -> Self: ...
-
-    async def __aexit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None: ...
-
-    async def begin(self) -> None: ...
-
-    async def accept(self, pcm: bytes) -> str: ...
-
-    async def finish(self) -> Hypothesis: ...
-
-    async def reset(self) -> None: ...
-
-    @property
-    def partial_mode(self) -> AsrMode: ...
 
 
 class RemoteRecognizer(StreamingRecognizer, Protocol):
@@ -116,7 +94,7 @@ class FallbackRecognizer:
         self.fallback = fallback
         self.health = health or ServiceHealth(getattr(primary, "uri", "?"), retry_s)
         self._active: StreamingRecognizer = fallback
-        self._audio: list[bytes] = []
+        self._audio: list[tuple[bytes, bytes | None]] = []
         self._probe_describe = False
 
     @property
@@ -151,10 +129,6 @@ class FallbackRecognizer:
             await self.fallback.__aexit__(exc_type, exc, tb)
 
     @property
-    def partial_mode(self) -> AsrMode:
-        return self._active.partial_mode
-
-    @property
     def using_primary(self) -> bool:
         return self._active is self.primary
 
@@ -174,27 +148,46 @@ class FallbackRecognizer:
         self.health.fallbacks += 1
         await self.fallback.begin()
 
-    async def accept(self, pcm: bytes) -> str:
-        self._audio.append(pcm)
+    async def accept(self, pcm: bytes, free_pcm: bytes | None = None) -> str:
+        self._audio.append((pcm, free_pcm))
         if self._active is self.primary:
             try:
-                return await self.primary.accept(pcm)
+                return await self.primary.accept(pcm, free_pcm)
             except ServiceError as exc:
                 return await self._take_over(exc)
-        return await self.fallback.accept(pcm)
+        return await self.fallback.accept(pcm, free_pcm)
 
-    async def finish(self) -> Hypothesis:
+    async def finish_grammars(self) -> tuple[list[Alternative], list[Alternative]]:
         if self._active is self.primary:
             try:
-                hypothesis = await self.primary.finish()
+                return await self.primary.finish_grammars()
             except ServiceError as exc:
                 await self._take_over(exc)
-            else:
-                self.health.recovered()
-                self._audio = []
-                return hypothesis
-        self._audio = []
-        return await self.fallback.finish()
+        return await self.fallback.finish_grammars()
+
+    def finish_free_later(self) -> asyncio.Future[str | None]:
+        if self._active is not self.primary:
+            self._audio = []
+            return self.fallback.finish_free_later()
+        return asyncio.ensure_future(self._primary_free())
+
+    async def finish_free(self) -> str | None:
+        return await self.finish_free_later()
+
+    async def _primary_free(self) -> str | None:
+        """The service's free text; if it fails now, the local recognizer hears the
+        utterance again (its readings are not used: the decision waits on this text)."""
+        try:
+            text = await self.primary.finish_free()
+        except ServiceError as exc:
+            await self._take_over(exc)
+            await self.fallback.finish_grammars()
+            return await self.fallback.finish_free()
+        else:
+            self.health.recovered()
+            return text
+        finally:
+            self._audio = []
 
     async def reset(self) -> None:
         self._audio = []
@@ -214,8 +207,8 @@ class FallbackRecognizer:
         self.health.fallbacks += 1
         await self.fallback.begin()
         partial = ""
-        for pcm in self._audio:
-            partial = await self.fallback.accept(pcm)
+        for pcm, free_pcm in self._audio:
+            partial = await self.fallback.accept(pcm, free_pcm)
         return partial
 
     def status(self) -> dict[str, object]:

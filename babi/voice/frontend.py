@@ -24,20 +24,16 @@ import asyncio
 import logging
 from collections.abc import AsyncIterator, Awaitable, Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 from babi.config import AsrConfig, AsrMode, CleanupConfig, DecisionConfig, VadConfig
 from babi.intents import DEFAULT_COMMANDS, Command, Intent, IntentMatcher, normalize_text
 from babi.languages import MultilingualMatcher
-from babi.voice.asr import Recognizer, strip_unk
+from babi.voice.asr import Recognizer, RecognizerFactory, StreamingRecognizer, strip_unk
 from babi.voice.capture.source import AudioFrame, AudioSource, Framer
 from babi.voice.cleanup import AudioCleaner
 from babi.voice.decision import CommandDecider, Decision
 from babi.voice.grammar import grammar_for
 from babi.voice.vad import End, EndReason, Segmenter, Speech, SpeechDetector, Start
-
-if TYPE_CHECKING:
-    from babi.voice.fallback import StreamingRecognizer
 
 log = logging.getLogger(__name__)
 
@@ -130,10 +126,13 @@ class VoiceFrontEnd:
         on_heard: HeardHandler,
         is_speaking: Callable[[], bool] = lambda: False,
         stop_words: Sequence[str] = ("stop",),
-        recognizer: Recognizer | None = None,
+        recognizer: StreamingRecognizer | None = None,
+        make_recognizer: RecognizerFactory = Recognizer,
         cleanup: CleanupConfig | None = None,
         decision: DecisionConfig | None = None,
     ) -> None:
+        """`recognizer`: one to share (entered by the caller); else the front end makes
+        its own for its grammar with `make_recognizer`."""
         self.source = source
         self.vad_config = vad_config or VadConfig()
         self.asr_config = asr_config or AsrConfig()
@@ -152,6 +151,7 @@ class VoiceFrontEnd:
         self.cleanup_config = cleanup or CleanupConfig()
         self._recognizer = recognizer
         self._owns_recognizer = recognizer is None
+        self._make_recognizer = make_recognizer
         self._detector = SpeechDetector(self.vad_config.aggressiveness, self.vad_config.frame_ms)
         self._segmenter: Segmenter[tuple[AudioFrame, bool, bytes | None]] = Segmenter(self.vad_config)
         self._utt: _Utterance | None = None
@@ -184,11 +184,11 @@ class VoiceFrontEnd:
         return self.decider.config.cleaned_grammar and self.cleanup_config.enabled
 
     @property
-    def recognizer(self) -> Recognizer | None:
+    def recognizer(self) -> StreamingRecognizer | None:
         return self._recognizer
 
     async def run(self) -> None:
-        recognizer = self._recognizer or Recognizer(
+        recognizer = self._recognizer or self._make_recognizer(
             self.asr_config,
             self.grammar,
             alternatives=self.decider.config.alternatives,
@@ -223,7 +223,7 @@ class VoiceFrontEnd:
             except Exception:
                 log.exception("on_heard failed for %r", heard.text)
 
-    async def _listen(self, asr: Recognizer) -> None:
+    async def _listen(self, asr: StreamingRecognizer) -> None:
         frame_s = self.vad_config.frame_ms / 1000
         last: AudioFrame | None = None
         cleaner = AudioCleaner(self.cleanup_config) if self.cleanup_config.enabled else None
@@ -260,7 +260,7 @@ class VoiceFrontEnd:
         if tail is not None:
             yield AudioFrame(tail, framer.pos, last_t)
 
-    async def _on_decision(self, asr: Recognizer, decision: object, frame: AudioFrame, frame_s: float) -> None:
+    async def _on_decision(self, asr: StreamingRecognizer, decision: object, frame: AudioFrame, frame_s: float) -> None:
         if isinstance(decision, Start):
             frames: tuple[tuple[AudioFrame, bool, bytes | None], ...] = decision.frames
             onset = next(f for f, speech, _ in frames if speech)
@@ -302,30 +302,21 @@ class VoiceFrontEnd:
             return False
         return not utt.while_speaking or bool(intent.command and intent.command.stop)
 
-    async def _feed(self, asr: Recognizer, frame: AudioFrame, is_speech: bool, cleaned: bytes | None = None) -> None:
+    async def _feed(
+        self, asr: StreamingRecognizer, frame: AudioFrame, is_speech: bool, cleaned: bytes | None = None
+    ) -> None:
         utt = self._utt
         assert utt is not None
         utt.while_speaking |= self.is_speaking()
         if is_speech:
             utt.t_last_speech, utt.pos_last_speech = frame.t, frame.pos
-        if cleaned is not None and isinstance(asr, Recognizer):
-            utt.partial = await asr.accept(frame.pcm, cleaned)
-        else:
-            utt.partial = await asr.accept(frame.pcm)
+        utt.partial = await asr.accept(frame.pcm, cleaned)
         self.stats.recognized_frames += 1
 
-    async def _decide(
-        self, asr: Recognizer | StreamingRecognizer, utt: _Utterance, frame: AudioFrame, reason: EndReason
-    ) -> None:
+    async def _decide(self, asr: StreamingRecognizer, utt: _Utterance, frame: AudioFrame, reason: EndReason) -> None:
         """Grammar readings first: a command is emitted without waiting for the free
         recognizer, whose text only chat needs (it is finished behind, in order)."""
         early = reason is EndReason.COMMAND_SILENCE
-        if not isinstance(asr, Recognizer):
-            # A remote recognizer (Wyoming) gives one text, no readings: the typed-text rule.
-            hyp = await asr.finish()
-            decision = self.decider.from_text(hyp.text)
-            self._emit(utt, decision, hyp.grammar_text, hyp.free_text, frame, early, reason)
-            return
         readings, cleaned = await asr.finish_grammars()
         decision = self.decider.decide(readings)
         if decision.is_command:

@@ -11,7 +11,6 @@ code of the motion left for the wire (`Hearing.record`).
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import dataclasses
 import logging
 import random
@@ -20,7 +19,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any, Self
 
-from babi.config import VoiceConfig
+from babi.config import AsrConfig, VoiceConfig
 from babi.errors import BabiError
 from babi.events import CodeSent, EventBus, WakeWordDetected
 from babi.intents import IntentMatcher
@@ -28,9 +27,10 @@ from babi.languages import MultilingualMatcher
 from babi.link import Backoff
 from babi.pipeline.intent import IntentStage
 from babi.pipeline.utterance import Utterance
+from babi.voice.asr import Alternative, Recognizer, RecognizerFactory, StreamingRecognizer
 from babi.voice.capture import MicrophoneSource, WavFileSource
 from babi.voice.capture.microphone import refresh_devices
-from babi.voice.fallback import FallbackRecognizer, ServiceHealth, StreamingRecognizer
+from babi.voice.fallback import FallbackRecognizer, ServiceHealth
 from babi.voice.frontend import Commands, Heard, VoiceFrontEnd
 from babi.voice.record import record_from
 from babi.voice.wake import WakeDetection, WakeGate, WakeTap, create_wake_detector
@@ -162,11 +162,10 @@ class VoiceInput:
 
     async def _listen(self) -> None:
         source = _WatchedMicrophone(self._opened, self.config.device or None, frame_ms=self.config.vad.frame_ms)
-        async with self.ears.recognizer() as recognizer:
-            front = front_end(
-                self.ears.tap(source), self.config, self.commands, self._on_heard, self.is_speaking, recognizer
-            )
-            await front.run()
+        front = front_end(
+            self.ears.tap(source), self.config, self.commands, self._on_heard, self.is_speaking, self.ears.recognizer
+        )
+        await front.run()
 
     def _opened(self) -> None:
         if self.error is not None:
@@ -235,21 +234,41 @@ class Ears:
         )
         self.health = ServiceHealth(config.asr.uri, config.asr.retry_s) if config.asr.backend == "wyoming" else None
 
-    @contextlib.asynccontextmanager
-    async def recognizer(self) -> Any:
-        """The recognizer to hand the front end (entered here), or None: the front end's own."""
-        asr = self.config.asr
-        if asr.backend != "wyoming":
-            yield None
-            return
-        from babi.voice.asr import Recognizer
-        from babi.wyoming.asr_client import WyomingRecognizer
+    @property
+    def recognizer(self) -> RecognizerFactory:
+        """How the front end makes its recognizer: the local one, or (``voice.asr.backend =
+        "wyoming"``) the service with the local one behind it, both for the same grammar."""
+        if self.config.asr.backend != "wyoming":
+            return Recognizer
+        assert self.health is not None
+        health, uri, timeout_s, fallback = (
+            self.health,
+            self.config.asr.uri,
+            self.config.asr.timeout_s,
+            self.config.asr.fallback,
+        )
 
-        phrases = list(dict.fromkeys([*self.commands, *self.config.stop_words]))
-        remote = WyomingRecognizer(asr.uri, phrases, language=asr.lang, timeout_s=asr.timeout_s)
-        local: StreamingRecognizer = Recognizer(asr, phrases) if asr.fallback else _Deaf()
-        async with FallbackRecognizer(remote, local, health=self.health) as recognizer:
-            yield recognizer
+        def make(
+            config: AsrConfig, phrases: list[str], *, alternatives: int = 0, cleaned_grammar: bool = False
+        ) -> StreamingRecognizer:
+            from babi.wyoming.asr_client import WyomingRecognizer
+
+            remote = WyomingRecognizer(
+                uri,
+                phrases,
+                alternatives=alternatives,
+                cleaned_grammar=cleaned_grammar,
+                language=config.lang,
+                timeout_s=timeout_s,
+            )
+            local: StreamingRecognizer = (
+                Recognizer(config, phrases, alternatives=alternatives, cleaned_grammar=cleaned_grammar)
+                if fallback
+                else _Deaf()
+            )
+            return FallbackRecognizer(remote, local, health=health)
+
+        return make
 
     def tap(self, source: Any) -> Any:
         """`source` with the wake word detector listening in; a new stream starts asleep
@@ -287,7 +306,7 @@ class Ears:
 class _Deaf:
     """No local fallback (``voice.asr.fallback = false``): nothing is heard while the service is down."""
 
-    async def __aenter__(self) -> _Deaf:
+    async def __aenter__(self) -> Self:
         return self
 
     async def __aexit__(self, *exc: object) -> None:
@@ -296,23 +315,22 @@ class _Deaf:
     async def begin(self) -> None:
         return None
 
-    async def accept(self, pcm: bytes) -> str:
+    async def accept(self, pcm: bytes, free_pcm: bytes | None = None) -> str:
         return ""
 
-    async def finish(self) -> Any:
-        from babi.config import AsrMode
-        from babi.voice.asr import Hypothesis
+    async def finish_grammars(self) -> tuple[list[Alternative], list[Alternative]]:
+        return [], []
 
-        return Hypothesis("", AsrMode.FREE)
+    def finish_free_later(self) -> asyncio.Future[str | None]:
+        done: asyncio.Future[str | None] = asyncio.get_running_loop().create_future()
+        done.set_result("")
+        return done
+
+    async def finish_free(self) -> str | None:
+        return ""
 
     async def reset(self) -> None:
         return None
-
-    @property
-    def partial_mode(self) -> Any:
-        from babi.config import AsrMode
-
-        return AsrMode.FREE
 
 
 def phrases_of(commands: Commands, language: str) -> list[str]:
@@ -332,7 +350,7 @@ def front_end(
     commands: Commands,
     on_heard: Callable[[Heard], Any],
     is_speaking: Callable[[], bool],
-    recognizer: Any = None,
+    make_recognizer: RecognizerFactory = Recognizer,
 ) -> VoiceFrontEnd:
     """The front end the daemon builds for `config`, whatever the source."""
     return VoiceFrontEnd(
@@ -344,7 +362,7 @@ def front_end(
         is_speaking=is_speaking if config.half_duplex else (lambda: False),
         stop_words=config.stop_words,
         cleanup=config.cleanup,
-        recognizer=recognizer,
+        make_recognizer=make_recognizer,
         decision=config.decision,
     )
 
@@ -377,11 +395,10 @@ async def listen_file(
 
     source = ears.tap(WavFileSource(path, frame_ms=config.vad.frame_ms, realtime=realtime))
     try:
-        async with ears.recognizer() as recognizer:
-            front = front_end(
-                source, config, commands, on_heard, is_speaking if realtime else (lambda: False), recognizer
-            )
-            await front.run()
+        front = front_end(
+            source, config, commands, on_heard, is_speaking if realtime else (lambda: False), ears.recognizer
+        )
+        await front.run()
     finally:
         results = await asyncio.gather(*(h.record() for h in hearings), return_exceptions=True)
     records = []

@@ -1,21 +1,28 @@
 """`babi serve asr`: babi's vosk recognizer as a Wyoming speech-to-text service.
 
-One connection, one recognizer (the model is loaded once per process and shared). A
-``transcribe`` may carry ``transcript_terms``: a babi client sends its command phrases
-there, and they become the grammar, so a second BaBi hears its own commands; without
-them the server's own command list is the grammar. Audio in any rate, width and channel
-count is converted to 16 kHz mono 16-bit.
+A ``transcribe`` may carry ``transcript_terms``: a babi client sends its grammar there
+(its command sentences and sink), and its decision settings in the context, so a second
+BaBi hears its own commands exactly as its local recognizer would; without them the
+server's own command list is the grammar. Recognizers are pooled per grammar, since a
+client opens one connection per utterance and building a recognizer for a grammar of a
+few thousand sentences costs more than the utterance's first frames may wait (the model
+is loaded once per process). Audio in any rate, width and channel count is converted to
+16 kHz mono 16-bit.
 
 Streaming: every audio chunk is answered by one ``transcript-chunk`` holding the running
 text, between ``transcript-start`` and ``transcript-stop``; then ``transcript`` has the
-final text, and its ``context`` says which recognizer gave it (grammar or free) - what a
-babi client needs to commit a command early, as the local recognizer does.
+final text, and its ``context`` says which recognizer gave it (grammar or free). A babi
+client also gets the grammar readings (``babi-readings``) before the free recognizer is
+finished, and may send the cleaned audio beside each chunk (``babi-audio-cleaned``); see
+`babi.wyoming.describe`.
 """
 
 from __future__ import annotations
 
 import asyncio
 import logging
+from collections import OrderedDict
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -29,14 +36,26 @@ from wyoming.server import AsyncEventHandler
 from babi.config import AsrConfig
 from babi.errors import BabiError
 from babi.intents import normalize_text
-from babi.voice.asr import Recognizer
+from babi.voice.asr import Hypothesis, Recognizer
 from babi.voice.capture.source import SAMPLE_RATE
+from babi.wyoming.describe import CLEANED_AUDIO, READINGS
 
 log = logging.getLogger(__name__)
 
-MAX_TERMS = 500
-MAX_TERM_CHARS = 100
+MAX_TERMS = 20_000
+MAX_TERM_CHARS = 200
 MAX_UTTERANCE_S = 60.0
+MAX_ALTERNATIVES = 100
+"""As `[voice.decision] alternatives` allows."""
+POOLED_GRAMMARS = 4
+"""Grammars whose idle recognizers are kept (least recently used dropped first)."""
+
+
+@dataclass(frozen=True, slots=True)
+class _Kind:
+    phrases: tuple[str, ...]
+    alternatives: int
+    cleaned_grammar: bool
 
 
 class AsrService:
@@ -49,17 +68,49 @@ class AsrService:
         self.streaming = streaming
         self.connections = 0
         self.utterances = 0
+        self.built = 0
+        """Recognizers built (the rest of the utterances reused a pooled one)."""
+        self._idle: OrderedDict[_Kind, list[Recognizer]] = OrderedDict()
+
+    async def take(self, kind: _Kind) -> Recognizer:
+        """An idle recognizer for `kind`, or a new one."""
+        idle = self._idle.get(kind)
+        if idle:
+            self._idle.move_to_end(kind)
+            return idle.pop()
+        recognizer = Recognizer(
+            self.config, list(kind.phrases), alternatives=kind.alternatives, cleaned_grammar=kind.cleaned_grammar
+        )
+        await recognizer.__aenter__()
+        self.built += 1
+        return recognizer
+
+    async def give_back(self, kind: _Kind, recognizer: Recognizer) -> None:
+        self._idle.setdefault(kind, []).append(recognizer)
+        self._idle.move_to_end(kind)
+        while len(self._idle) > POOLED_GRAMMARS:
+            _, dropped = self._idle.popitem(last=False)
+            for old in dropped:
+                await old.__aexit__(None, None, None)
+
+    async def close(self) -> None:
+        while self._idle:
+            _, dropped = self._idle.popitem()
+            for old in dropped:
+                await old.__aexit__(None, None, None)
 
 
 class AsrHandler(AsyncEventHandler):
     def __init__(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter, *, service: AsrService) -> None:
         super().__init__(reader, writer)
         self.service = service
-        self._phrases = service.phrases
+        self._kind = _Kind(tuple(service.phrases), 0, False)
+        self._readings = False
         self._language: str | None = None
         self._recognizer: Recognizer | None = None
-        self._recognizer_phrases: list[str] | None = None
+        self._recognizer_kind: _Kind | None = None
         self._converter = AudioChunkConverter(rate=SAMPLE_RATE, width=2, channels=1)
+        self._cleaned: bytes | None = None
         self._open = False
         self._audio_s = 0.0
         service.connections += 1
@@ -79,10 +130,15 @@ class AsrHandler(AsyncEventHandler):
         elif Transcribe.is_type(event.type):
             request = Transcribe.from_event(event)
             self._language = request.language
-            self._phrases = _terms(request.transcript_terms) or self.service.phrases
+            babi = (request.context or {}).get("babi")
+            self._readings = isinstance(babi, dict)
+            alternatives, cleaned = _settings(babi) if isinstance(babi, dict) else (0, False)
+            phrases = _terms(request.transcript_terms) or self.service.phrases
+            self._kind = _Kind(tuple(phrases), alternatives, cleaned)
         elif AudioStart.is_type(event.type):
-            recognizer = await self._recognizer_for(self._phrases)
+            recognizer = await self._recognizer_for(self._kind)
             await recognizer.begin()
+            self._cleaned = None
             self._open = True
             self._audio_s = 0.0
             if self.service.streaming:
@@ -96,14 +152,17 @@ class AsrHandler(AsyncEventHandler):
                 self._open = False
                 await self._recognizer.reset()
                 raise BabiError(f"utterance longer than {MAX_UTTERANCE_S:g} s; dropped")
-            partial = await self._recognizer.accept(chunk.audio)
+            cleaned_pcm, self._cleaned = self._cleaned, None
+            if cleaned_pcm is not None and len(cleaned_pcm) != len(chunk.audio):
+                raise BabiError(f"{CLEANED_AUDIO}: {len(cleaned_pcm)} bytes for an audio-chunk of {len(chunk.audio)}")
+            partial = await self._recognizer.accept(chunk.audio, cleaned_pcm)
             if self.service.streaming:
                 await self.write_event(TranscriptChunk(text=partial).event())
         elif AudioStop.is_type(event.type):
             if not self._open or self._recognizer is None:
                 raise BabiError("audio-stop before audio-start")
             self._open = False
-            hyp = await self._recognizer.finish()
+            hyp = await self._finish(self._recognizer)
             self.service.utterances += 1
             if self.service.streaming:
                 await self.write_event(TranscriptStop().event())
@@ -112,24 +171,54 @@ class AsrHandler(AsyncEventHandler):
             }
             await self.write_event(Transcript(text=hyp.text, language=self._language, context=context).event())
             log.debug("transcribed %.2f s of audio: %r", self._audio_s, hyp.text)
+        elif event.type == CLEANED_AUDIO:
+            self._cleaned = event.payload
         return True
 
-    async def _recognizer_for(self, phrases: list[str]) -> Recognizer:
-        if self._recognizer is not None and self._recognizer_phrases == phrases:
+    async def _finish(self, recognizer: Recognizer) -> Hypothesis:
+        """The transcript; a babi client gets the grammar readings first, before the free
+        recognizer is finished, as the local front end decides on them."""
+        if not self._readings:
+            return await recognizer.finish()
+        readings, cleaned = await recognizer.finish_grammars()
+        data = {"readings": [[r.text, r.score] for r in readings], "cleaned": [[r.text, r.score] for r in cleaned]}
+        await self.write_event(Event(type=READINGS, data=data))
+        free = await recognizer.finish_free()
+        hyp = recognizer.choose(readings[0].text if readings else None, free)
+        return Hypothesis(hyp.text, hyp.mode, hyp.grammar_text, hyp.free_text, tuple(readings))
+
+    async def _recognizer_for(self, kind: _Kind) -> Recognizer:
+        if self._recognizer is not None and self._recognizer_kind == kind:
             return self._recognizer
         await self._close_recognizer()
-        recognizer = Recognizer(self.service.config, phrases)
-        await recognizer.__aenter__()
-        self._recognizer, self._recognizer_phrases = recognizer, phrases
-        return recognizer
+        self._recognizer = await self.service.take(kind)
+        self._recognizer_kind = kind
+        return self._recognizer
 
     async def _close_recognizer(self) -> None:
-        recognizer, self._recognizer, self._open = self._recognizer, None, False
-        if recognizer is not None:
-            await recognizer.__aexit__(None, None, None)
+        recognizer, self._recognizer, was_open, self._open = self._recognizer, None, self._open, False
+        kind, self._recognizer_kind = self._recognizer_kind, None
+        if recognizer is None or kind is None:
+            return
+        if was_open:
+            await recognizer.reset()
+        await self.service.give_back(kind, recognizer)
 
     async def disconnect(self) -> None:
         await self._close_recognizer()
+
+
+def _settings(babi: dict[str, Any]) -> tuple[int, bool]:
+    """A babi client's decision settings from the ``transcribe`` context."""
+    alternatives = babi.get("alternatives", 0)
+    cleaned = babi.get("cleaned_grammar", False)
+    if not isinstance(alternatives, int) or isinstance(alternatives, bool) or not 0 <= alternatives <= MAX_ALTERNATIVES:
+        raise BabiError(
+            f"transcribe context babi.alternatives: a whole number 0-{MAX_ALTERNATIVES}, got {alternatives!r}"
+        )
+    if not isinstance(cleaned, bool):
+        raise BabiError(f"transcribe context babi.cleaned_grammar: true or false, got {cleaned!r}")
+    return alternatives, cleaned
 
 
 def _terms(terms: list[str] | None) -> list[str]:

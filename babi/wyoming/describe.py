@@ -22,6 +22,16 @@ ASR_PROGRAM = "babi-vosk"
 counts on that when it sees this name (`babi.wyoming.asr_client`)."""
 TTS_PROGRAM = "babi-espeak"
 
+# babi's own events between its client and its server, beside Wyoming's (other clients
+# and servers never send them, and Wyoming peers skip event types they do not know).
+CLEANED_AUDIO = "babi-audio-cleaned"
+"""The next ``audio-chunk`` as the client's noise suppression cleaned it (the free and
+the second grammar recognizer hear that one), payload only."""
+READINGS = "babi-readings"
+"""Sent on ``audio-stop`` before the free recognizer is finished: the grammar views' n
+best readings, ``{"readings": [[text, score], ...], "cleaned": [...]}``, so the client
+decides a command as the local recognizer does, without waiting for the free text."""
+
 BABI = Attribution(name="babi", url="")
 """babi has no public home page yet; an empty url is what Wyoming allows for that."""
 VOSK = Attribution(name="Alpha Cephei (vosk)", url="https://alphacephei.com/vosk/models")

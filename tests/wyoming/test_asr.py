@@ -73,6 +73,82 @@ async def test_commands_and_chat_through_babi_serve_asr(babi_asr: Service, model
     assert heard[2].mode is AsrMode.FREE
 
 
+async def hear_made(pcm: bytes, model_path: Path, make=Recognizer) -> list[Heard]:
+    """Through a front end that makes its own recognizer for its grammar, as the daemon's does."""
+    got = Collector()
+    config = AsrConfig(model_path=model_path)
+    front = VoiceFrontEnd(PcmBufferSource(pcm, frame_ms=30), None, config, on_heard=got, make_recognizer=make)
+    await front.run()
+    return got.heard
+
+
+async def test_babi_serve_asr_hears_as_the_local_recognizer(babi_asr: Service, model_path: Path) -> None:
+    """Same grammar, n best, cleaned audio and decision on both paths: the same utterances
+    give the same texts, commands and margins, whether vosk runs here or on the server."""
+    pcm = b"".join(
+        clip(text, voice=voice, snr_db=snr).pcm
+        for text, voice, snr in [
+            ("open", "en-us", None),
+            ("please dance for me", "en-gb", 20.0),
+            ("don't open up", "en-us", None),
+            ("turn around", "en+f3", 10.0),
+            ("what is the weather like today", "en-us", None),
+        ]
+    )
+    made: list[WyomingRecognizer] = []
+
+    def remote(config: AsrConfig, phrases: list[str], *, alternatives: int = 0, cleaned_grammar: bool = False):
+        made.append(
+            WyomingRecognizer(
+                babi_asr.uri, phrases, alternatives=alternatives, cleaned_grammar=cleaned_grammar, timeout_s=5.0
+            )
+        )
+        return made[-1]
+
+    def seen(heard: list[Heard]) -> list[tuple]:
+        return [(h.text, h.mode, h.intent.kind if h.intent else None, h.margin, h.cleaned_margin) for h in heard]
+
+    local = await hear_made(pcm, model_path)
+    wyoming = await hear_made(pcm, model_path, remote)
+    [recognizer] = made
+    assert recognizer.lockstep and recognizer.alternatives > 0 and recognizer.cleaned_grammar
+    assert len(recognizer.phrases) > 1000, "the whole grammar travels: command sentences and the sink"
+    assert len(local) >= 4 and any(h.mode is AsrMode.GRAMMAR for h in local)
+    assert seen(wyoming) == seen(local)
+
+
+async def test_babi_serve_asr_sends_the_readings_before_the_free_text(babi_asr: Service) -> None:
+    """What lets a command fire without waiting for the free recognizer over Wyoming."""
+    from wyoming.asr import Transcribe, Transcript
+    from wyoming.audio import AudioChunk, AudioStart, AudioStop
+    from wyoming.client import AsyncClient
+
+    from babi.wyoming.describe import READINGS
+
+    pcm = clip("open").pcm
+    async with AsyncClient.from_uri(babi_asr.uri) as client:
+        context = {"babi": {"alternatives": 5, "cleaned_grammar": False}}
+        await client.write_event(Transcribe(transcript_terms=PHRASES, context=context).event())
+        await client.write_event(AudioStart(rate=16000, width=2, channels=1).event())
+        for i in range(0, len(pcm), 960):
+            await client.write_event(AudioChunk(rate=16000, width=2, channels=1, audio=pcm[i : i + 960]).event())
+        await client.write_event(AudioStop().event())
+        types = []
+        async with asyncio.timeout(30):
+            while not types or types[-1] != "transcript":
+                event = await client.read_event()
+                assert event is not None
+                types.append(event.type)
+                if event.type == READINGS:
+                    readings = event.data["readings"]
+                if Transcript.is_type(event.type):
+                    final = Transcript.from_event(event)
+    after_audio = [t for t in types if t != "transcript-chunk"]
+    assert after_audio.index(READINGS) < after_audio.index("transcript")
+    assert readings and readings[0][0] == "open" and len(readings) <= 5
+    assert final.text == "open" and final.context["babi"]["free_text"] is not None
+
+
 async def test_a_plain_wyoming_server_without_streaming(plain_asr: Service, model_path: Path) -> None:
     pcm = clip("turn around").pcm + clip("what is the weather like today").pcm
     remote = WyomingRecognizer(plain_asr.uri, PHRASES, timeout_s=5.0)
