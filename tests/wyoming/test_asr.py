@@ -217,3 +217,50 @@ async def test_unreachable_and_bad_uris_are_service_errors() -> None:
         await describe(f"tcp://127.0.0.1:{free_port()}", 1.0)
     with pytest.raises(ServiceError, match="bad Wyoming uri"):
         await describe("http://example.org", 1.0)
+
+
+async def test_the_server_dying_between_its_readings_and_its_free_text_loses_nothing(model_path: Path, caplog) -> None:
+    """babi's own server, in this process, closing the connection right after it sent the
+    grammar readings: the local recognizer hears the utterance again and chat gets its text."""
+    from functools import partial
+
+    from wyoming.event import Event
+    from wyoming.server import AsyncTcpServer
+
+    from babi.wyoming.asr_server import AsrHandler, AsrService
+    from babi.wyoming.describe import READINGS, asr_info
+    from tests.mqtt.broker import free_port
+
+    class DiesAfterItsReadings(AsrHandler):
+        async def write_event(self, event: Event) -> None:
+            await super().write_event(event)
+            if event.type == READINGS:
+                self.writer.transport.abort()
+                raise ConnectionResetError("the test pulled the cable after the readings")
+
+    config = AsrConfig(model_path=model_path)
+    service = AsrService(config, PHRASES, asr_info(model_path, "en"))
+    port = free_port()
+    server = AsyncTcpServer("127.0.0.1", port)
+    await server.start(partial(DiesAfterItsReadings, service=service))
+    try:
+        made: list[FallbackRecognizer] = []
+
+        def make(config: AsrConfig, phrases: list[str], *, alternatives: int = 0, cleaned_grammar: bool = False):
+            remote = WyomingRecognizer(
+                f"tcp://127.0.0.1:{port}", phrases, alternatives=alternatives, cleaned_grammar=cleaned_grammar
+            )
+            local = Recognizer(config, phrases, alternatives=alternatives, cleaned_grammar=cleaned_grammar)
+            made.append(FallbackRecognizer(remote, local, retry_s=60))
+            return made[-1]
+
+        with caplog.at_level(logging.WARNING, logger="babi.voice.fallback"):
+            heard = await hear_made(clip("what is the weather like today").pcm, model_path, make)
+    finally:
+        await server.stop()
+    [recognizer] = made
+    assert service.utterances == 0, "the server never finished the utterance"
+    assert len(heard) == 1 and heard[0].mode is AsrMode.FREE
+    assert word_overlap("what is the weather like today", heard[0].text) >= 0.6
+    assert recognizer.failing and recognizer.fallbacks == 1
+    assert "closed the connection" in caplog.text
