@@ -5,8 +5,9 @@ turns a `Heard` into a record is an injectable `UtteranceHandler`: ``--standalon
 uses the in-process one here (the front end's decision, settings and timings); the
 daemon path plugs in a handler that also runs the reply and motion and fills the
 record's ``extra``. ``--standalone --config FILE`` builds the front end exactly as the
-daemon does from that file (its [voice] table, its commands and plugins' commands), so
-a clip gets the same decision in both.
+daemon does from that file (its [voice] table, its recognizer - a Wyoming service with the
+local one behind it, if configured - its commands and plugins' commands), so a clip gets
+the same decision in both.
 """
 
 from __future__ import annotations
@@ -46,7 +47,7 @@ async def listen(
 ) -> int:
     """Run the daemon's front end for `voice` over `source`, printing one record per
     utterance; returns the count."""
-    from babi.voice.input import front_end
+    from babi.voice.input import front_end, recognizer_factory
 
     count = 0
 
@@ -56,7 +57,7 @@ async def listen(
         count += 1
         print(record.as_json() if as_json else record.as_text(), file=out, flush=True)
 
-    front = front_end(source, voice, commands, on_heard, lambda: False)
+    front = front_end(source, voice, commands, on_heard, lambda: False, recognizer_factory(voice))
     await front.run()
     return count
 

@@ -236,39 +236,9 @@ class Ears:
 
     @property
     def recognizer(self) -> RecognizerFactory:
-        """How the front end makes its recognizer: the local one, or (``voice.asr.backend =
-        "wyoming"``) the service with the local one behind it, both for the same grammar."""
-        if self.config.asr.backend != "wyoming":
-            return Recognizer
-        assert self.health is not None
-        health, uri, timeout_s, fallback = (
-            self.health,
-            self.config.asr.uri,
-            self.config.asr.timeout_s,
-            self.config.asr.fallback,
-        )
-
-        def make(
-            config: AsrConfig, phrases: list[str], *, alternatives: int = 0, cleaned_grammar: bool = False
-        ) -> StreamingRecognizer:
-            from babi.wyoming.asr_client import WyomingRecognizer
-
-            remote = WyomingRecognizer(
-                uri,
-                phrases,
-                alternatives=alternatives,
-                cleaned_grammar=cleaned_grammar,
-                language=config.lang,
-                timeout_s=timeout_s,
-            )
-            local: StreamingRecognizer = (
-                Recognizer(config, phrases, alternatives=alternatives, cleaned_grammar=cleaned_grammar)
-                if fallback
-                else _Deaf()
-            )
-            return FallbackRecognizer(remote, local, health=health)
-
-        return make
+        """How the front end makes its recognizer (`recognizer_factory`), this daemon's
+        service health shared by every one it makes."""
+        return recognizer_factory(self.config, self.health)
 
     def tap(self, source: Any) -> Any:
         """`source` with the wake word detector listening in; a new stream starts asleep
@@ -342,6 +312,37 @@ def phrases_of(commands: Commands, language: str) -> list[str]:
     if isinstance(commands, IntentMatcher | MultilingualMatcher):
         return list(command_phrases(commands.commands, language))
     return [str(c) for c in commands]
+
+
+def recognizer_factory(config: VoiceConfig, health: ServiceHealth | None = None) -> RecognizerFactory:
+    """The local recognizer, or (``voice.asr.backend = "wyoming"``) the service with the
+    local one behind it, both for the grammar the front end asks for."""
+    asr = config.asr
+    if asr.backend != "wyoming":
+        return Recognizer
+    service = health or ServiceHealth(asr.uri, asr.retry_s)
+
+    def make(
+        config: AsrConfig, phrases: list[str], *, alternatives: int = 0, cleaned_grammar: bool = False
+    ) -> StreamingRecognizer:
+        from babi.wyoming.asr_client import WyomingRecognizer
+
+        remote = WyomingRecognizer(
+            asr.uri,
+            phrases,
+            alternatives=alternatives,
+            cleaned_grammar=cleaned_grammar,
+            language=config.lang,
+            timeout_s=asr.timeout_s,
+        )
+        local: StreamingRecognizer = (
+            Recognizer(config, phrases, alternatives=alternatives, cleaned_grammar=cleaned_grammar)
+            if asr.fallback
+            else _Deaf()
+        )
+        return FallbackRecognizer(remote, local, health=service)
+
+    return make
 
 
 def front_end(

@@ -4,7 +4,11 @@ only from the wyoming package's classes; each killed mid-utterance -> the local 
 from __future__ import annotations
 
 import asyncio
+import json
 import logging
+import subprocess
+import sys
+import wave
 from collections.abc import AsyncIterator, Callable
 from pathlib import Path
 
@@ -264,3 +268,30 @@ async def test_the_server_dying_between_its_readings_and_its_free_text_loses_not
     assert word_overlap("what is the weather like today", heard[0].text) >= 0.6
     assert recognizer.failing and recognizer.fallbacks == 1
     assert "closed the connection" in caplog.text
+
+
+def test_listen_standalone_uses_the_configured_wyoming_service(babi_asr: Service, tmp_path: Path) -> None:
+    """`babi listen --standalone --config` builds the daemon's recognizer too: the service,
+    with the local one behind it when the service is gone."""
+    config = tmp_path / "babi.toml"
+    config.write_text(f'[voice.asr]\nbackend = "wyoming"\nuri = "{babi_asr.uri}"\ntimeout_s = 5.0\n')
+    path = tmp_path / "in.wav"
+    with wave.open(str(path), "wb") as w:
+        w.setnchannels(1)
+        w.setsampwidth(2)
+        w.setframerate(16000)
+        w.writeframes(clip("open").pcm + clip("turn around", voice="en-gb").pcm)
+
+    def listen() -> subprocess.CompletedProcess[str]:
+        args = [sys.executable, "-m", "babi", "listen", str(path), "--standalone", "--json", "--config", str(config)]
+        return subprocess.run(args, capture_output=True, text=True, timeout=120, check=False)
+
+    served = listen()
+    assert served.returncode == 0, served.stderr
+    assert [json.loads(line)["command"] for line in served.stdout.splitlines()] == ["open", "rotate"]
+    assert "WARNING" not in served.stderr
+    babi_asr.kill()
+    local = listen()
+    assert local.returncode == 0, local.stderr
+    assert [json.loads(line)["command"] for line in local.stdout.splitlines()] == ["open", "rotate"]
+    assert f"Wyoming service {babi_asr.uri} unreachable" in local.stderr
