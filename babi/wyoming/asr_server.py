@@ -49,6 +49,9 @@ MAX_ALTERNATIVES = 100
 """As `[voice.decision] alternatives` allows."""
 POOLED_GRAMMARS = 4
 """Grammars whose idle recognizers are kept (least recently used dropped first)."""
+IDLE_PER_GRAMMAR = 2
+MAX_ACTIVE = 8
+"""Utterances decoded at once; more get a ``busy`` error (each holds three decoders)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -70,24 +73,38 @@ class AsrService:
         self.utterances = 0
         self.built = 0
         """Recognizers built (the rest of the utterances reused a pooled one)."""
+        self.active = 0
         self._idle: OrderedDict[_Kind, list[Recognizer]] = OrderedDict()
 
     async def take(self, kind: _Kind) -> Recognizer:
-        """An idle recognizer for `kind`, or a new one."""
+        """An idle recognizer for `kind`, or a new one; `BabiError` when `MAX_ACTIVE`
+        are in use."""
+        if self.active >= MAX_ACTIVE:
+            raise BabiError(f"busy: {MAX_ACTIVE} utterances are being recognized; try again")
         idle = self._idle.get(kind)
+        self.active += 1
         if idle:
             self._idle.move_to_end(kind)
             return idle.pop()
         recognizer = Recognizer(
             self.config, list(kind.phrases), alternatives=kind.alternatives, cleaned_grammar=kind.cleaned_grammar
         )
-        await recognizer.__aenter__()
+        try:
+            await recognizer.__aenter__()
+        except BaseException:
+            self.active -= 1
+            raise
         self.built += 1
         return recognizer
 
     async def give_back(self, kind: _Kind, recognizer: Recognizer) -> None:
-        self._idle.setdefault(kind, []).append(recognizer)
+        self.active -= 1
+        idle = self._idle.setdefault(kind, [])
         self._idle.move_to_end(kind)
+        if len(idle) >= IDLE_PER_GRAMMAR:
+            await recognizer.__aexit__(None, None, None)
+        else:
+            idle.append(recognizer)
         while len(self._idle) > POOLED_GRAMMARS:
             _, dropped = self._idle.popitem(last=False)
             for old in dropped:

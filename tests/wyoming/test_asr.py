@@ -295,3 +295,28 @@ def test_listen_standalone_uses_the_configured_wyoming_service(babi_asr: Service
     assert local.returncode == 0, local.stderr
     assert [json.loads(line)["command"] for line in local.stdout.splitlines()] == ["open", "rotate"]
     assert f"Wyoming service {babi_asr.uri} unreachable" in local.stderr
+
+
+async def test_babi_serve_asr_pools_recognizers_per_grammar_and_caps_them(model_path: Path) -> None:
+    from babi.errors import BabiError
+    from babi.wyoming.asr_server import MAX_ACTIVE, AsrService, _Kind
+    from babi.wyoming.describe import asr_info
+
+    service = AsrService(AsrConfig(model_path=model_path), PHRASES, asr_info(model_path, "en"))
+    kind = _Kind(tuple(PHRASES), 3, False)
+    try:
+        first = await service.take(kind)
+        await service.give_back(kind, first)
+        assert await service.take(kind) is first and service.built == 1, "the next utterance reuses it"
+        held = [first] + [await service.take(kind) for _ in range(MAX_ACTIVE - 1)]
+        with pytest.raises(BabiError, match="busy"):
+            await service.take(kind)
+        other = _Kind(("open", "close"), 0, False)
+        for recognizer in held:
+            await service.give_back(kind, recognizer)
+        assert service.active == 0
+        fresh = await service.take(other)
+        assert fresh is not first and service.built == MAX_ACTIVE + 1
+        await service.give_back(other, fresh)
+    finally:
+        await service.close()
