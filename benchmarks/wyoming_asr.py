@@ -231,6 +231,8 @@ async def run(args: argparse.Namespace) -> dict[str, Any]:
             remote_paired.append(b[clip])
             deltas.append(b[clip] - a[clip])
     summary["paired"] = {"local": stats(local_paired), "wyoming": stats(remote_paired), "delta": stats(deltas)}
+    if args.records:
+        args.records.write_text(json.dumps({"starts": starts, "texts": texts, "passes": passes}))
     summary["same_texts_on_both_paths"] = all(
         [r["text"] for r in x] == [r["text"] for r in y]
         for x, y in zip(passes["local"], passes["wyoming"], strict=True)
@@ -278,6 +280,7 @@ def main() -> int:
     parser.add_argument("--rounds", type=int, default=2, help="passes over the corpus per path (alternating)")
     parser.add_argument("--quick", action="store_true", help="clean speech only (18 commands a pass)")
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--records", type=Path, help="write every pass's records here (JSON)")
     parser.add_argument("--png", type=Path, default=REPO / "docs" / "img" / "wyoming_asr_latency.png")
     args = parser.parse_args()
     summary = asyncio.run(run(args))
