@@ -506,6 +506,9 @@ class AsrConfig(Section):
     much silence (as the VAD counts it: about 90 ms after the true end of speech)
     instead of the VAD's ``end_silence_ms``, and decide at once; 0 turns it off
     (docs/voice.md, "Endpointing")."""
+    continued_end_silence_ms: Annotated[int, Field(ge=0, le=10_000)] = 150
+    """The same for a command sentence the speaker may still be continuing (it does not
+    end in a tail: "please dance" may go on "for me"): the longer of the two applies."""
     backend: Literal["vosk", "wyoming"] = "vosk"
     """"vosk" (in-process) or "wyoming": a Wyoming speech-to-text service at `uri`
     (faster-whisper, or `babi serve asr` on a bigger machine)."""
@@ -554,6 +557,9 @@ class DecisionConfig(Section):
     cleaned_grammar: bool = True
     """A second grammar recognizer hears the noise-suppressed audio; a moving command
     whose margin fell short fires when its margin there makes up the shortfall."""
+    negation_sentences: bool = True
+    """The grammar lists every command phrase after each negation of the language
+    ("don't open up") as a chat sentence, a rival reading the margin is taken against."""
 
 
 class CleanupConfig(Section):

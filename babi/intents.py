@@ -49,10 +49,11 @@ _LOOSE_APOSTROPHE = re.compile(r"(?<!\w)'+|'+(?!\w)")
 _CJK_GAP = re.compile(f"(?<=[{_CJK}]) +(?=[{_CJK}])")
 
 # A phrase right after one of these is negated ("don't open", "never ever spin",
-# "不要打开", "别停"). A filler word may sit between ("don't you open", "do not please stop").
+# "不要打开", "别停"). A filler word may sit between ("don't you open", "do not please stop",
+# "i don't want you to stop").
 _EN_NEGATION = re.compile(
     r"(?:^|\s)(?:don't|dont|do not|never|not|cannot|can't|won't|shouldn't|mustn't)"
-    r"(?:\s+(?:you|ever|please|to|yet|again))?\s*$"
+    r"(?:\s+(?:want\s+(?:you\s+)?to|you|ever|please|to|yet|again))?\s*$"
 )
 _ZH_NEGATION = re.compile(r"(?:不要|不用|不许|不准|不能|千万别|别|甭|没|不)\s*$")
 # Bare "not" is left out: the free recognizer hears "nod" as "not".
@@ -215,6 +216,10 @@ class Fillers:
 
     before: tuple[str, ...] = ()
     after: tuple[str, ...] = ()
+    negations: tuple[str, ...] = ()
+    """What, said before a phrase, makes it chat ("don't", "please don't"): the grammar
+    lists each phrase after each of them as a chat sentence, so a negated command is a
+    rival reading with a score of its own (`IntentMatcher.negated_sentences`)."""
 
 
 DEFAULT_FILLERS: dict[str, Fillers] = {
@@ -246,11 +251,13 @@ DEFAULT_FILLERS: dict[str, Fillers] = {
             "go ahead and",
         ),
         after=("please", "for me", "now", "again", "babi", "bobby", "baby", "right now", "okay", "thanks", "thank you"),
+        negations=("don't", "do not", "please don't", "never", "i don't want you to"),
     ),
     "zh": Fillers(
         # The name in Latin letters too: "BaBi 打开" (thesis 6.2 writes the name in both).
         before=("波比", "babi", "请", "你", "给我", "我想看你", "我想听你", "快", "再"),
         after=("吧", "一下", "呀", "啊", "好吗", "好不好", "吧波比", "波比", "babi"),
+        negations=("不要", "别", "请不要"),
     ),
 }
 
@@ -350,6 +357,15 @@ class IntentMatcher:
             sentences += [f"{phrase} {a}" for a in after]
         return sentences
 
+    def negated_sentences(self) -> list[str]:
+        """Each phrase after each of the language's negations ("don't open up"): chat
+        sentences for the grammar, so the recognizer weighs the negated reading against
+        the bare command instead of having only loose sink words for it."""
+        cjk = any(_is_cjk(p) for p in self._by_phrase)
+        sep = "" if cjk else " "
+        negations = [normalize_text(n) for n in self.fillers.negations if _is_cjk(n) == cjk and normalize_text(n)]
+        return [f"{n}{sep}{phrase}" for phrase in self._by_phrase for n in dict.fromkeys(negations)]
+
     def negates(self, text: str) -> bool:
         """Whether `text` holds a negation word, or negates one of the command phrases it
         holds ("you should not turn around"): such a recognizer's text does not vouch for
@@ -360,6 +376,12 @@ class IntentMatcher:
         if self._phrase_scan is None:
             return False
         return any(self._negated(normalized, m.start(1), m.group(1)) for m in self._phrase_scan.finditer(normalized))
+
+    def ends_in_tail(self, text: str) -> bool:
+        """Whether `text` ends in one of the language's tails ("dance for me"): a command
+        sentence that does not may still be going on."""
+        normalized = normalize_text(text)
+        return any(normalized.endswith(t if _is_cjk(t) else f" {t}") or normalized == t for t in self._after)
 
     @staticmethod
     def _negated(text: str, start: int, phrase: str) -> bool:

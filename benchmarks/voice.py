@@ -106,6 +106,7 @@ DECISION_KNOBS = (
     "command_weight",
     "free_agreement",
     "cleaned_grammar",
+    "negation_sentences",
 )
 """The `[voice.decision]` settings the command line can override."""
 
@@ -120,6 +121,9 @@ def _voice_config(args: argparse.Namespace, *, grammar_only: bool) -> Any:
             "command_end_silence_ms": base.asr.command_end_silence_ms
             if args.command_end_silence_ms is None
             else args.command_end_silence_ms,
+            "continued_end_silence_ms": base.asr.continued_end_silence_ms
+            if args.continued_end_silence_ms is None
+            else args.continued_end_silence_ms,
         }
     )
     decision = base.decision.model_copy(
@@ -223,7 +227,14 @@ def run_fast(split: str, items: list[Item], args: argparse.Namespace, progress: 
     index = {it.key: i for i, it in enumerate(_split_items(split))}
     indices = [index[it.key] for it in items]
     knobs = {
-        k: getattr(args, k) for k in ("command_end_silence_ms", *DECISION_KNOBS, "noise_suppression", "grammar_only")
+        k: getattr(args, k)
+        for k in (
+            "command_end_silence_ms",
+            "continued_end_silence_ms",
+            *DECISION_KNOBS,
+            "noise_suppression",
+            "grammar_only",
+        )
     }
     chunks = [indices[i : i + 40] for i in range(0, len(indices), 40)]
     bar = None
@@ -286,10 +297,12 @@ async def run_paced(
             knobs += f"free_agreement = {args.free_agreement}\n"
         if args.cleaned_grammar is not None:
             knobs += f"cleaned_grammar = {'true' if args.cleaned_grammar else 'false'}\n"
-        asr = (
-            f"command_end_silence_ms = {args.command_end_silence_ms}\n"
-            if args.command_end_silence_ms is not None
-            else ""
+        if args.negation_sentences is not None:
+            knobs += f"negation_sentences = {'true' if args.negation_sentences else 'false'}\n"
+        asr = "".join(
+            f"{k} = {getattr(args, k)}\n"
+            for k in ("command_end_silence_ms", "continued_end_silence_ms")
+            if getattr(args, k) is not None
         )
         ns = f"noise_suppression = {args.noise_suppression}\n" if args.noise_suppression is not None else ""
         config = parse_config(
@@ -637,6 +650,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--command-weight", type=int)
     parser.add_argument("--free-agreement", type=float)
     parser.add_argument("--cleaned-grammar", type=int, choices=[0, 1])
+    parser.add_argument("--negation-sentences", type=int, choices=[0, 1])
     parser.add_argument(
         "--grammar-only",
         action="store_true",
@@ -644,6 +658,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--noise-suppression", type=int)
     parser.add_argument("--command-end-silence-ms", type=int)
+    parser.add_argument("--continued-end-silence-ms", type=int)
     args = parser.parse_args(argv)
     if args.rss_child:
         print(json.dumps(asyncio.run(_rss_child(Path(args.rss_child)))))
@@ -699,8 +714,10 @@ def main(argv: list[str] | None = None) -> int:
             "sink_words",
             "free_agreement",
             "cleaned_grammar",
+            "negation_sentences",
             "noise_suppression",
             "command_end_silence_ms",
+            "continued_end_silence_ms",
             "grammar_only",
         )
     }

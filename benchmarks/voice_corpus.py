@@ -311,6 +311,44 @@ TEST_VOICES = [
     Voice("festival", "cmu_us_slt_arctic_hts", 1.0),
     Voice("festival", "ked_diphone", 1.15),
 ]
+# Added in the third round (tuning only, the test split untouched): more tuning voices
+# and more negations and near-misses, spoken after the first plan so every earlier clip
+# stays what it was (`_plan`).
+TUNE_EXTRA_VOICES = [
+    Voice("espeak", "en-us+m3", 165),
+    Voice("espeak", "en-gb+m7", 140),
+    Voice("espeak", "en-gb-x-rp+f1", 185),
+    Voice("espeak", "en-us+klatt2", 155),
+    Voice("flite", "kal", 1.1),
+]
+TUNE_EXTRA_CHAT = [
+    # negations of commands, as people say them
+    "don't open it",
+    "please do not dance",
+    "never spin around",
+    "don't come here",
+    "do not sing",
+    "don't turn around now",
+    "please don't close up",
+    "i don't want you to spin",
+    "don't nod",
+    "don't look up there",
+    "never go back there",
+    "do not rotate",
+    "please don't sing a song",
+    "don't fold up",
+    "do not open up",
+    "don't back off",
+    # states and near-misses
+    "the window is open",
+    "the box is closed",
+    "is the door open",
+    "the gate was open all night",
+    "the bakery is closed on sundays",
+    "the door is shut",
+    "we danced all night",
+    "the singer came back",
+]
 TUNE_BABBLE_VOICES = TUNE_VOICES[:6]
 TEST_BABBLE_VOICES = TEST_VOICES[:6]
 
@@ -379,6 +417,14 @@ def _plan(split: str) -> list[tuple[str, str, str | None, Voice]]:
             plan += [("command", text, name, v) for v in rng.sample(voices, VOICES_PER_COMMAND)]
     for text in chat:
         plan += [("chat", text, None, v) for v in rng.sample(voices, VOICES_PER_CHAT)]
+    if split == "tune":
+        extra = random.Random(f"babi-corpus-tune-extra-{VERSION}")
+        for name, sentences in commands.items():
+            for text in sentences:
+                plan += [("command", text, name, v) for v in extra.sample(TUNE_EXTRA_VOICES, 2)]
+        plan += [("chat", text, None, extra.choice(TUNE_EXTRA_VOICES)) for text in chat]
+        for text in TUNE_EXTRA_CHAT:
+            plan += [("chat", text, None, v) for v in extra.sample(voices + TUNE_EXTRA_VOICES, VOICES_PER_CHAT)]
     return plan
 
 
@@ -480,13 +526,32 @@ def items(split: str, *, progress: bool = True, humans: bool | None = None) -> l
     return out
 
 
+def speech_bounds(split: str) -> dict[str, tuple[float, float]]:
+    """Where the speech lies in each clip of `split` (`Item.speech_start`, `speech_end`), by
+    key, without mixing any noise: the same seeds as `items`."""
+    clean = synthesize_split(split, progress=False)
+    utterances = [(kind, text, voice.label, len(clean[(text, voice.label)])) for kind, text, _, voice in _plan(split)]
+    if split == "test":
+        utterances += [("chat", rec.what, rec.name, len(rec.audio)) for rec in human_recordings()]
+    out: dict[str, tuple[float, float]] = {}
+    for noise, snr in CONDITIONS[split]:
+        condition = "clean" if snr is None else f"{noise} {snr:g} dB"
+        for index, (kind, text, voice, n) in enumerate(utterances):
+            seed = int(speech.digest(split, noise, snr, text, voice, index), 16) % 2**32
+            rng = np.random.default_rng(seed)
+            lead = rng.uniform(0.5, 0.9) if split == "tune" else rng.uniform(0.4, 1.2)
+            lead_n = int(lead * RATE)
+            out[f"{kind}|{text}|{voice}|{condition}"] = (lead_n / RATE, (lead_n + n) / RATE)
+    return out
+
+
 def check_disjoint() -> None:
     """The splits share no sentence, voice or babble text (run by the tests)."""
     for a, b, what in (
         ({t for ts in TUNE_COMMANDS.values() for t in ts}, {t for ts in TEST_COMMANDS.values() for t in ts}, "command"),
-        (set(TUNE_CHAT), set(TEST_CHAT), "chat"),
-        ({v.label for v in TUNE_VOICES}, {v.label for v in TEST_VOICES}, "voice"),
-        ({v.name for v in TUNE_VOICES}, {v.name for v in TEST_VOICES}, "voice name"),
+        (set(TUNE_CHAT + TUNE_EXTRA_CHAT), set(TEST_CHAT), "chat"),
+        ({v.label for v in TUNE_VOICES + TUNE_EXTRA_VOICES}, {v.label for v in TEST_VOICES}, "voice"),
+        ({v.name for v in TUNE_VOICES + TUNE_EXTRA_VOICES}, {v.name for v in TEST_VOICES}, "voice name"),
         (set(TUNE_BABBLE_TEXTS), set(TEST_BABBLE_TEXTS), "babble text"),
     ):
         shared = a & b

@@ -30,7 +30,7 @@ import os
 import sys
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +39,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from benchmarks import voice_corpus
 
 FRAME_MS = 30
+SMALL_NEGATIONS = ("don't", "do not", "please don't")
+"""A smaller set of negations than the default's (third round's sweep)."""
 FRAME_BYTES = 16000 * 2 * FRAME_MS // 1000
 
 
@@ -67,6 +69,10 @@ VIEWS = {
         View("commands_ns", "commands", "ns"),
         View("free_ns", None, "ns", alternatives=5),
         View("free", None, "raw", alternatives=5),
+        View("negations", "negations", "raw", partials=True),
+        View("negations_ns", "negations", "ns"),
+        View("neg_small", "neg_small", "raw", partials=True),
+        View("neg_small_ns", "neg_small", "ns"),
     )
 }
 
@@ -95,14 +101,23 @@ def model_view(view: View) -> Path:
 
 @functools.cache
 def grammars() -> dict[str, list[str]]:
-    """The grammars views decode against: the front end's default (command sentences and
-    the sink), and the command sentences alone."""
+    """The grammars views decode against: the second round's (command sentences and the
+    sink), the command sentences alone, and the third round's default (the negated
+    phrases as chat sentences too)."""
+    from babi.intents import IntentMatcher
     from babi.voice.grammar import grammar_for
 
     matcher = _matcher()
     return {
         "default": grammar_for(matcher, 1000, extra=("stop",)),
         "commands": grammar_for(matcher, 0, extra=("stop",)),
+        "negations": grammar_for(matcher, 1000, extra=("stop",), negations=True),
+        "neg_small": grammar_for(
+            IntentMatcher(matcher.commands, "en", replace(matcher.fillers, negations=SMALL_NEGATIONS)),
+            1000,
+            extra=("stop",),
+            negations=True,
+        ),
     }
 
 
@@ -267,8 +282,10 @@ def load(split: str, view: str) -> dict[str, dict[str, Any]]:
 
 
 def decode(split: str, views: list[str], keys: list[str], *, workers: int, progress: bool) -> None:
-    missing: dict[str, list[str]] = {v: [k for k in keys if k not in load(split, v)] for v in views}
-    todo = sorted({k for ks in missing.values() for k in ks}, key=keys.index)
+    stored = {v: load(split, v) for v in views}
+    missing: dict[str, list[str]] = {v: [k for k in keys if k not in stored[v]] for v in views}
+    order = {k: i for i, k in enumerate(keys)}
+    todo = sorted({k for ks in missing.values() for k in ks}, key=order.__getitem__)
     if not todo:
         return
     bar = None

@@ -25,18 +25,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from benchmarks import voice_decodes
 
 Rule = Callable[[str], str | None]
+SECOND_ROUND_VIEWS = ("grammar", "grammar_ep", "grammar_ns", "commands", "free_ns")
+THIRD_ROUND_VIEWS = ("grammar", "grammar_ns", "free_ns", "negations", "negations_ns", "neg_small", "neg_small_ns")
 STILL = {"stop"}
 
 
 class Sweep:
-    def __init__(self, split: str) -> None:
+    def __init__(self, split: str, names: tuple[str, ...] = SECOND_ROUND_VIEWS) -> None:
         from babi.voice.decision import CommandDecider
 
         self.matcher = voice_decodes._matcher()
         self.decider = CommandDecider(self.matcher)
-        names = ("grammar", "grammar_ep", "grammar_ns", "commands", "free_ns")
         self.views = {v: voice_decodes.load(split, v) for v in names}
-        self.keys = [k for k in self.views["grammar"] if all(k in self.views[v] for v in names)]
+        self.keys = [k for k in self.views[names[0]] if all(k in self.views[v] for v in names)]
         self._candidates: dict[tuple[str, str], tuple[str | None, float]] = {}
         self._closest: dict[tuple[str, int], tuple[str | None, float]] = {}
 
@@ -93,11 +94,17 @@ class Sweep:
         cleaned_sum: float = 0.0,
         veto: str = "negates",
         n: int = 1,
+        both: bool = False,
+        sentence_veto: bool = False,
+        floor: float | None = None,
     ) -> Rule:
         """`margin`: what a moving command needs alone; `free`: the free text's ratio (None:
         not asked); `cleaned`: the second grammar view (None: not asked) and what the two
         margins must sum to; `veto`: ``negates`` (`IntentMatcher.negates`), ``words``
-        (negation words only, bare "not" included) or ``none``."""
+        (negation words only, bare "not" included) or ``none``; `both`: both second
+        opinions must agree; `sentence_veto`: the free text holding a command phrase inside
+        a longer sentence is chat (`inside_sentence`); `floor`: no second
+        opinion for a margin below it."""
         import re
 
         words = re.compile(r"\b(don't|dont|do not|not|never)\b")
@@ -115,17 +122,29 @@ class Sweep:
             text = (self.free_text(key) or [""])[0]
             if (veto == "negates" and self.matcher.negates(text)) or (veto == "words" and words.search(text)):
                 return None
+            if sentence_veto and self.inside_sentence(text):
+                return None
+            if floor is not None and m < floor:
+                return None
+            by_cleaned = by_free = False
             if cleaned is not None:
                 other, m2 = self.candidate(cleaned, key)
-                if other == command and m + m2 >= cleaned_sum:
-                    return command
+                by_cleaned = other == command and m + m2 >= cleaned_sum
             if free is not None:
                 closest, ratio = self.closest(key, n)
-                if closest == command and ratio >= free:
-                    return command
-            return None
+                by_free = closest == command and ratio >= free
+            fires = (by_cleaned and by_free) if both else (by_cleaned or by_free)
+            return command if fires else None
 
         return decide
+
+    def inside_sentence(self, text: str) -> bool:
+        """Whether `text` holds a command phrase inside a sentence that is not a command
+        ("the window is open")."""
+        scan = self.matcher._phrase_scan
+        if not text or scan is None or self.matcher.match_whole(text).is_command:
+            return False
+        return scan.search(text) is not None
 
     def ceiling(self, view: str) -> Rule:
         return lambda key: self.candidate(view, key)[0]

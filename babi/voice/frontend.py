@@ -147,6 +147,7 @@ class VoiceFrontEnd:
             self.decider.config.sink_words,
             extra=self.stop_words,
             weight=self.decider.config.command_weight,
+            negations=self.decider.config.negation_sentences,
         )
         self.cleanup_config = cleanup or CleanupConfig()
         self._recognizer = recognizer
@@ -173,8 +174,10 @@ class VoiceFrontEnd:
             "tolerance_still": self.decider.config.tolerance_still,
             "free_agreement": self.decider.config.free_agreement,
             "cleaned_grammar": self.cleaned_grammar,
+            "negation_sentences": self.decider.config.negation_sentences,
             "end_silence_ms": self.vad_config.end_silence_ms,
             "command_end_silence_ms": self.asr_config.command_end_silence_ms,
+            "continued_end_silence_ms": self.asr_config.continued_end_silence_ms,
             "language": self.matcher.language,
         }
 
@@ -300,6 +303,10 @@ class VoiceFrontEnd:
         intent = self.decider.command_in(utt.partial)
         if intent is None:
             return False
+        if not self.matcher.ends_in_tail(utt.partial):
+            need = max(need, self.asr_config.continued_end_silence_ms)
+            if self._segmenter.trailing_silence_ms + 1e-9 < need:
+                return False
         return not utt.while_speaking or bool(intent.command and intent.command.stop)
 
     async def _feed(

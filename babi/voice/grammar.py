@@ -7,7 +7,9 @@ sink of the language's most common words, one per sentence. The sink is what cha
 decodes into ("is the shop open today" -> "is the shop open today", not "open"), and
 negations are among its words ("don't dance" stays "don't dance"). Measured on the
 tuning corpus (docs/voice.md, "Deciding"): 1000 sink words took the false commands on
-chat from 24 to 10 of 790 clips at equal tolerance.
+chat from 24 to 10 of 790 clips at equal tolerance. The negated phrases ("don't open up")
+are chat sentences of their own (third round), so a lost "don't" costs the command reading
+score against a whole rival sentence rather than against a loose sink word.
 """
 
 from __future__ import annotations
@@ -37,8 +39,12 @@ def sink_words(language: str) -> tuple[str, ...]:
     return tuple(w for w in _word_list(f"{language}.txt") if w not in confusable)
 
 
-def grammar_for(matcher: IntentMatcher, sink: int, *, extra: Iterable[str] = (), weight: int = 1) -> list[str]:
-    """The grammar's sentences for `matcher`'s commands, each listed `weight` times, then
-    the first `sink` common words (repeats are what vosk counts, so they stay)."""
+def grammar_for(
+    matcher: IntentMatcher, sink: int, *, extra: Iterable[str] = (), weight: int = 1, negations: bool = False
+) -> list[str]:
+    """The grammar's sentences for `matcher`'s commands, each listed `weight` times, with
+    `negations` the negated phrases as chat sentences (`IntentMatcher.negated_sentences`),
+    then the first `sink` common words (repeats are what vosk counts, so they stay)."""
     commands = list(dict.fromkeys(s for s in [*matcher.grammar_sentences(), *map(normalize_text, extra)] if s))
-    return commands * weight + list(sink_words(matcher.language)[:sink])
+    negated = [s for s in matcher.negated_sentences() if s not in commands] if negations else []
+    return commands * weight + negated + list(sink_words(matcher.language)[:sink])

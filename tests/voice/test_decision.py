@@ -111,6 +111,30 @@ def test_grammar_has_every_command_sentence_weighted_and_the_sink() -> None:
     assert sink_words("xx") == ()
 
 
+def test_negated_phrases_are_chat_sentences_of_the_grammar() -> None:
+    g = grammar_for(MATCHER, 100, negations=True)
+    assert {"don't open up", "do not close", "please don't turn around", "never dance"} <= set(g)
+    assert "don't open up" not in grammar_for(MATCHER, 100)
+    for sentence in MATCHER.negated_sentences():
+        assert not MATCHER.match(sentence).is_command, sentence
+    zh = IntentMatcher(DEFAULT_COMMANDS, language="zh")
+    assert "别打开" in zh.negated_sentences() and not zh.match("别打开").is_command
+
+
+def test_a_negated_reading_is_a_rival_the_margin_is_taken_against() -> None:
+    d = DECIDER.decide(readings(("open up", 100.0), ("don't open up", 99.5)), "don't open up")
+    assert d.margin == pytest.approx(0.5)
+    strict = CommandDecider(MATCHER, DecisionConfig(tolerance_moving=-2.0))
+    assert not strict.decide(readings(("open up", 100.0), ("don't open up", 99.5)), "don't open up").is_command
+    assert strict.decide(readings(("open up", 100.0), ("don't open up", 97.5)), None).is_command
+
+
+def test_sentences_that_end_in_a_tail() -> None:
+    assert MATCHER.ends_in_tail("please dance for me") and MATCHER.ends_in_tail("open up please")
+    assert not MATCHER.ends_in_tail("please dance") and not MATCHER.ends_in_tail("open up")
+    assert IntentMatcher(DEFAULT_COMMANDS, language="zh").ends_in_tail("打开吧")
+
+
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
