@@ -506,7 +506,7 @@ class AsrConfig(Section):
     much silence (as the VAD counts it: about 90 ms after the true end of speech)
     instead of the VAD's ``end_silence_ms``, and decide at once; 0 turns it off
     (docs/voice.md, "Endpointing")."""
-    continued_end_silence_ms: Annotated[int, Field(ge=0, le=10_000)] = 150
+    continued_end_silence_ms: Annotated[int, Field(ge=0, le=10_000)] = 300
     """The same for a command sentence the speaker may still be continuing (it does not
     end in a tail: "please dance" may go on "for me"): the longer of the two applies."""
     backend: Literal["vosk", "wyoming"] = "vosk"
@@ -539,7 +539,7 @@ class DecisionConfig(Section):
 
     alternatives: Annotated[int, Field(ge=1, le=100)] = 10
     """How many readings the grammar recognizer reports per utterance."""
-    tolerance_moving: Annotated[float, Field(ge=-100, le=100, allow_inf_nan=False)] = -2.0
+    tolerance_moving: Annotated[float, Field(ge=-100, le=100, allow_inf_nan=False)] = -3.0
     """How far (vosk score units) a command that moves the body may fall below the best
     other reading and still fire."""
     tolerance_still: Annotated[float, Field(ge=-100, le=100, allow_inf_nan=False)] = 4.0

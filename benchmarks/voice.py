@@ -632,6 +632,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--fast", action="store_true", help="accuracy only: no paced run, no daemon")
     parser.add_argument("--conditions", nargs="+", help='only these conditions ("clean", "white 10 dB", ...)')
     parser.add_argument("--limit", type=int, help="every k-th clip only (quick looks)")
+    parser.add_argument(
+        "--added",
+        nargs="?",
+        const="all",
+        choices=["all", "pausing"],
+        help="only the tuning clips added in the third round (or only its voices that pause between words)",
+    )
     parser.add_argument("--paced-per-cell", type=int, default=2, help="paced clips per command and condition (0: all)")
     parser.add_argument("--determinism", type=int, default=6, help="clips for the determinism check (0: skip)")
     parser.add_argument("--idle-seconds", type=float, default=20.0)
@@ -669,6 +676,11 @@ def main(argv: list[str] | None = None) -> int:
     items = _split_items(args.split)
     if args.conditions:
         items = [it for it in items if it.condition in args.conditions]
+    if args.added:
+        items = [it for it in items if voice_corpus.added(it.key)]
+        if args.added == "pausing":
+            pausing = {v.label for v in voice_corpus.TUNE_PAUSING_VOICES}
+            items = [it for it in items if it.voice in pausing]
     if args.limit:
         items = items[:: args.limit]
     t0 = time.perf_counter()

@@ -349,6 +349,26 @@ TUNE_EXTRA_CHAT = [
     "we danced all night",
     "the singer came back",
 ]
+# Commands that end in a tail ("now", "again"): the speaker pauses before it, where an
+# early end would cut them (third round, "Endpointing").
+TUNE_EXTRA_COMMANDS: dict[str, list[str]] = {
+    "open": ["open up now", "babi open again"],
+    "close": ["close up now", "fold up again"],
+    "come_on": ["come here now", "come on now"],
+    "dance": ["dance again", "babi dance now"],
+    "sing": ["sing again", "sing a song now"],
+    "rotate": ["spin now", "turn around again"],
+    "stop": ["stop it now"],
+    "nod": ["nod again"],
+    "look": ["take a look now"],
+    "back_off": ["go back now"],
+}
+# Speakers who pause between words (espeak's word gap): where a command sentence heard so
+# far ("open up") may still go on ("... now"). Third round, "Endpointing".
+TUNE_PAUSING_VOICES = [
+    Voice("espeak", "en-gb+m7", 150, word_gap_ms=150),
+    Voice("espeak", "en-us+f4", 165, word_gap_ms=250),
+]
 TUNE_BABBLE_VOICES = TUNE_VOICES[:6]
 TEST_BABBLE_VOICES = TEST_VOICES[:6]
 
@@ -425,6 +445,13 @@ def _plan(split: str) -> list[tuple[str, str, str | None, Voice]]:
         plan += [("chat", text, None, extra.choice(TUNE_EXTRA_VOICES)) for text in chat]
         for text in TUNE_EXTRA_CHAT:
             plan += [("chat", text, None, v) for v in extra.sample(voices + TUNE_EXTRA_VOICES, VOICES_PER_CHAT)]
+        for name, sentences in TUNE_EXTRA_COMMANDS.items():
+            for text in sentences:
+                plan += [("command", text, name, v) for v in extra.sample(voices + TUNE_EXTRA_VOICES, 2)]
+        for name, sentences in [*commands.items(), *TUNE_EXTRA_COMMANDS.items()]:
+            for text in sentences:
+                if len(text.split()) > 1:
+                    plan.append(("command", text, name, extra.choice(TUNE_PAUSING_VOICES)))
     return plan
 
 
@@ -526,6 +553,14 @@ def items(split: str, *, progress: bool = True, humans: bool | None = None) -> l
     return out
 
 
+def added(item_key: str) -> bool:
+    """Whether a tuning clip (by key) was added in the third round."""
+    _, text, voice, _ = item_key.split("|")
+    extra_commands = {t for ts in TUNE_EXTRA_COMMANDS.values() for t in ts}
+    extra_voices = {v.label for v in TUNE_EXTRA_VOICES + TUNE_PAUSING_VOICES}
+    return voice in extra_voices or text in TUNE_EXTRA_CHAT or text in extra_commands
+
+
 def speech_bounds(split: str) -> dict[str, tuple[float, float]]:
     """Where the speech lies in each clip of `split` (`Item.speech_start`, `speech_end`), by
     key, without mixing any noise: the same seeds as `items`."""
@@ -548,9 +583,17 @@ def speech_bounds(split: str) -> dict[str, tuple[float, float]]:
 def check_disjoint() -> None:
     """The splits share no sentence, voice or babble text (run by the tests)."""
     for a, b, what in (
-        ({t for ts in TUNE_COMMANDS.values() for t in ts}, {t for ts in TEST_COMMANDS.values() for t in ts}, "command"),
+        (
+            {t for ts in [*TUNE_COMMANDS.values(), *TUNE_EXTRA_COMMANDS.values()] for t in ts},
+            {t for ts in TEST_COMMANDS.values() for t in ts},
+            "command",
+        ),
         (set(TUNE_CHAT + TUNE_EXTRA_CHAT), set(TEST_CHAT), "chat"),
-        ({v.label for v in TUNE_VOICES + TUNE_EXTRA_VOICES}, {v.label for v in TEST_VOICES}, "voice"),
+        (
+            {v.label for v in TUNE_VOICES + TUNE_EXTRA_VOICES + TUNE_PAUSING_VOICES},
+            {v.label for v in TEST_VOICES},
+            "voice",
+        ),
         ({v.name for v in TUNE_VOICES + TUNE_EXTRA_VOICES}, {v.name for v in TEST_VOICES}, "voice name"),
         (set(TUNE_BABBLE_TEXTS), set(TEST_BABBLE_TEXTS), "babble text"),
     ):

@@ -2,7 +2,9 @@
 (issue 10, second round): the table "Second round" of docs/voice.md.
 
     python benchmarks/voice_decodes.py --split tune --views grammar grammar_ep grammar_ns commands free_ns
-    python benchmarks/voice_sweep.py --split tune
+    python benchmarks/voice_sweep.py --split tune --round 2
+    python benchmarks/voice_decodes.py --split tune --views grammar grammar_ns free_ns negations negations_ns neg_small neg_small_ns
+    python benchmarks/voice_sweep.py --split tune            # the third round's table
 
 Each rule decides a clip on its first utterance, as benchmarks/voice.py counts it: the
 grammar view's first command reading and its margin (`CommandDecider`), then, for a
@@ -184,10 +186,110 @@ class Sweep:
         }
 
 
+def combiner(sweep: Sweep, grammar: str, cleaned: str, threshold: float) -> Rule:
+    """A learned second opinion: logistic regression over the grammar margin, the cleaned
+    margin (and whether the cleaned view ranks the same command first, or another), and
+    the free text's ratio, fitted on the moving commands whose margin fell short; each
+    voice's clips are decided by a model fitted without that voice (leave one voice out),
+    so the figure is what it does on voices it never saw."""
+    import numpy as np
+    from scipy.optimize import minimize
+
+    rows: list[tuple[str, list[float], float, str]] = []
+    for key in sweep.keys:
+        command, m = sweep.candidate(grammar, key)
+        if command is None or command in STILL or m >= 2.0:
+            continue
+        if sweep.matcher.negates((sweep.free_text(key) or [""])[0]):
+            continue
+        other, m2 = sweep.candidate(cleaned, key)
+        closest, ratio = sweep.closest(key)
+        same = other == command
+        x = [
+            max(min(m, 2.0), -15.0) / 5,
+            max(min(m2, 10.0), -15.0) / 5 if same else 0.0,
+            float(same),
+            float(other is not None and not same),
+            (ratio if closest == command else 0.0) / 100,
+        ]
+        rows.append((key, x, float(command == sweep.expected(key)), key.split("|")[2]))
+
+    def fit(picked: list[int]) -> Any:
+        x = np.array([rows[i][1] + [1.0] for i in picked])
+        y = np.array([rows[i][2] for i in picked])
+
+        def loss(w: Any) -> float:
+            p = 1 / (1 + np.exp(-(x @ w)))
+            return float(-np.mean(y * np.log(p + 1e-9) + (1 - y) * np.log(1 - p + 1e-9)) + 1e-3 * np.sum(w[:-1] ** 2))
+
+        return minimize(loss, np.zeros(x.shape[1]), method="L-BFGS-B").x
+
+    probability: dict[str, float] = {}
+    for voice in sorted({r[3] for r in rows}):
+        w = fit([i for i, r in enumerate(rows) if r[3] != voice])
+        for key, x, _, v in rows:
+            if v == voice:
+                probability[key] = float(1 / (1 + np.exp(-(np.dot(w[:-1], x) + w[-1]))))
+
+    def decide(key: str) -> str | None:
+        command, m = sweep.candidate(grammar, key)
+        if command is None:
+            return None
+        if command in STILL:
+            return command if m >= -4.0 else None
+        return command if m >= 2.0 or probability.get(key, 0.0) >= threshold else None
+
+    return decide
+
+
+def third_round(split: str) -> int:
+    """The third round's table: the grammar with negated phrases, stricter and learned
+    second opinions, on the first plan's clips, on the clips added this round (five voices
+    the second round never tuned on, 24 negations and near-misses) and on all."""
+    from benchmarks import voice_corpus
+
+    sweep = Sweep(split, THIRD_ROUND_VIEWS)
+    every = list(sweep.keys)
+    added = [k for k in every if voice_corpus.added(k)]
+    first = [k for k in every if k not in set(added)]
+    rows: list[tuple[str, Rule]] = []
+    for grammar, cleaned, what in (
+        ("grammar", "grammar_ns", "second round's grammar"),
+        ("negations", "negations_ns", "negated phrases (default)"),
+        ("neg_small", "neg_small_ns", "negated phrases, 3 negations"),
+    ):
+        views: dict[str, Any] = {"grammar": grammar, "cleaned": cleaned}
+        rows += [
+            (f"{what}: second round's rule", sweep.rule(**views)),
+            (f"{what}: + no free text with a phrase inside a sentence", sweep.rule(**views, sentence_veto=True)),
+            (f"{what}: both second opinions must agree", sweep.rule(**views, both=True)),
+            (f"{what}: margins sum >= 1", sweep.rule(**views, cleaned_sum=1.0)),
+            (f"{what}: free text ratio >= 80", sweep.rule(**views, free=80.0)),
+            (f"{what}: margin >= 3 alone", sweep.rule(**views, margin=3.0)),
+            (f"{what}: margin alone (no second opinion)", sweep.rule(grammar=grammar, free=None, cleaned=None)),
+            *((f"{what}: learned combiner, p >= {t}", combiner(sweep, grammar, cleaned, t)) for t in (0.9, 0.95, 0.97)),
+            (f"{what}: ceiling", sweep.ceiling(grammar)),
+        ]
+    print(f"{len(every)} clips: {len(first)} of the first plan, {len(added)} added in the third round")
+    print(f"{'rule':64s} {'first plan':>18s} | {'added':>18s} | {'all':>18s}")
+    for name, rule in rows:
+        cells = []
+        for keys in (first, added, every):
+            sweep.keys = keys
+            r = sweep.evaluate(rule)
+            cells.append(f"{100 * r['accuracy']:5.1f} %, wrong {r['wrong_motions']:3d}")
+        sweep.keys = every
+        print(f"{name:64s} " + " | ".join(cells))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--split", choices=["tune"], default="tune", help="tuning split only")
+    parser.add_argument("--round", type=int, choices=[2, 3], default=3, help="which round's table")
     args = parser.parse_args(argv)
+    if args.round == 3:
+        return third_round(args.split)
     sweep = Sweep(args.split)
     ask_none: dict[str, Any] = {"free": None, "cleaned": None}
     rows: list[tuple[str, Rule]] = [

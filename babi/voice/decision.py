@@ -1,18 +1,19 @@
 """Command or chat, decided on what the recognizers heard (issue 10).
 
 The closed-vocabulary recognizer decodes every utterance against a grammar made of the
-command sentences (`IntentMatcher.grammar_sentences`: phrases with their fillers), a sink
-of common words that gives chat somewhere to go, negation words among them, and
-``[unk]``. Its n best readings are what the decision looks at:
+command sentences (`IntentMatcher.grammar_sentences`: phrases with their fillers), the
+negated phrases as chat sentences ("don't open up": `IntentMatcher.negated_sentences`), a
+sink of common words that gives chat somewhere to go, and ``[unk]``. Its n best readings
+are what the decision looks at:
 
 - the first reading that is a whole command sentence names the candidate command
   (readings with ``[unk]`` or sink words around a phrase are not commands, by the same
   rule the intent matcher applies to typed text);
 - the candidate's *margin* is its score minus the best score of any reading that is not
-  that command (another command, or chat); it must reach ``-tolerance`` for the
-  command's risk: a false "dance" or "open" moves the body, a false "stop" moves
-  nothing, so commands with a motion get the stricter tolerance. A command may carry its
-  own (``Command.tolerance``), plugins' commands included;
+  that command (another command, or chat: a negated reading of it too); it must reach
+  ``-tolerance`` for the command's risk: a false "dance" or "open" moves the body, a
+  false "stop" moves nothing, so commands with a motion get the stricter tolerance. A
+  command may carry its own (``Command.tolerance``), plugins' commands included;
 - a second opinion: a moving command whose margin fell short still fires when the free
   recognizer's text, which decodes the model's whole vocabulary on the noise-suppressed
   audio, is close to one of that command's sentences (`DecisionConfig.free_agreement`,

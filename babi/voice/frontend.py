@@ -11,8 +11,9 @@ decided on the grammar recognizer's n best readings (`babi.voice.decision`); whe
 margin falls short, the free text and a second grammar recognizer on the cleaned audio
 give a second opinion. The free text is otherwise only what chat gets. An utterance whose grammar partial is a whole command
 sentence ends after ``command_end_silence_ms`` of silence instead of the VAD's
-``end_silence_ms``, and is decided at once: the command does not wait for the free
-recognizer.
+``end_silence_ms`` (``continued_end_silence_ms`` when it does not end in a tail: "please
+dance" may go on "for me"), and is decided at once: the command does not wait for the
+free recognizer.
 
 Half duplex: while the robot speaks (`is_speaking()`), its own voice reaches the
 microphone, so only a stop word gets through (barge-in); everything else is dropped.

@@ -47,10 +47,13 @@ class Voice:
     name: str
     rate: float
     """espeak: words per minute; flite and festival: duration stretch (1.0 = the voice's own)."""
+    word_gap_ms: int = 0
+    """espeak only: a pause between words (``-g``), a speaker who pauses mid-sentence."""
 
     @property
     def label(self) -> str:
-        return f"{self.engine}:{self.name}@{self.rate:g}"
+        gap = f"+gap{self.word_gap_ms}" if self.word_gap_ms else ""
+        return f"{self.engine}:{self.name}@{self.rate:g}{gap}"
 
 
 def _wav_to_float(data: bytes) -> np.ndarray:
@@ -84,7 +87,8 @@ _PACKAGES = {"espeak-ng": "espeak-ng", "flite": "flite", "text2wave": "festival 
 def synthesize(text: str, voice: Voice) -> np.ndarray:
     """`text` spoken by `voice`, trimmed to its audible part."""
     if voice.engine == "espeak":
-        x = _wav_to_float(_run(["espeak-ng", "-v", voice.name, "-s", str(int(voice.rate)), "--stdout", text]))
+        gap = ["-g", str(max(1, voice.word_gap_ms // 10))] if voice.word_gap_ms else []
+        x = _wav_to_float(_run(["espeak-ng", "-v", voice.name, "-s", str(int(voice.rate)), *gap, "--stdout", text]))
     elif voice.engine == "flite":
         with tempfile.TemporaryDirectory() as tmp:
             out = Path(tmp) / "out.wav"

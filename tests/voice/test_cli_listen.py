@@ -61,7 +61,8 @@ def test_listen_file_prints_one_json_record_per_utterance(speech_wav: Path) -> N
     assert records[0]["early_commit"] and records[0]["latency_ms"] is None
     assert records[0]["intent"] == "command" and records[0]["command"] == "open"
     assert records[0]["settings"]["noise_suppression"] == 4 and records[0]["settings"]["grammar_sentences"] > 100
-    assert 0 < records[0]["final_after_ms"] < 300
+    # A bare "open" may still go on ("open ... please"): it ends after the longer silence.
+    assert 0 < records[0]["final_after_ms"] < records[0]["settings"]["continued_end_silence_ms"] + 150
     assert set(records[0]) >= {"text", "mode", "early_commit", "speech_start_s", "speech_end_s", "final_after_ms"}
 
 

@@ -18,7 +18,8 @@ def test_the_splits_share_no_sentence_voice_or_babble_text() -> None:
 @pytest.mark.parametrize("split", ["tune", "test"])
 def test_every_command_sentence_is_its_command_by_the_default_rule(split: str) -> None:
     commands = voice_corpus.TUNE_COMMANDS if split == "tune" else voice_corpus.TEST_COMMANDS
-    for name, sentences in commands.items():
+    extra = voice_corpus.TUNE_EXTRA_COMMANDS if split == "tune" else {}
+    for name, sentences in [*commands.items(), *extra.items()]:
         for text in sentences:
             intent = MATCHER.match(text)
             assert intent.command is not None and intent.command.name == name, (split, text)
@@ -26,7 +27,15 @@ def test_every_command_sentence_is_its_command_by_the_default_rule(split: str) -
 
 @pytest.mark.parametrize("split", ["tune", "test"])
 def test_no_chat_sentence_moves_the_body_by_the_default_rule(split: str) -> None:
-    chat = voice_corpus.TUNE_CHAT if split == "tune" else voice_corpus.TEST_CHAT
+    chat = voice_corpus.TUNE_CHAT + voice_corpus.TUNE_EXTRA_CHAT if split == "tune" else voice_corpus.TEST_CHAT
     for text in chat:
         intent = MATCHER.match(text)
         assert intent.command is None or intent.command.stop, (split, text, intent.command.name)
+
+
+def test_the_clips_added_in_the_third_round_come_after_the_first_plan() -> None:
+    """Every clip of the first plan stays what it was: the same sentences, voices and seeds."""
+    plan = voice_corpus._plan("tune")
+    first = [p for p in plan if not voice_corpus.added(f"{p[0]}|{p[1]}|{p[3].label}|clean")]
+    assert plan[: len(first)] == first and len(first) == 338
+    assert len(voice_corpus._plan("test")) == 328
