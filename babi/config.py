@@ -539,7 +539,7 @@ class DecisionConfig(Section):
 
     alternatives: Annotated[int, Field(ge=1, le=100)] = 10
     """How many readings the grammar recognizer reports per utterance."""
-    tolerance_moving: Annotated[float, Field(ge=-100, le=100, allow_inf_nan=False)] = -3.0
+    tolerance_moving: Annotated[float, Field(ge=-100, le=100, allow_inf_nan=False)] = -2.0
     """How far (vosk score units) a command that moves the body may fall below the best
     other reading and still fire."""
     tolerance_still: Annotated[float, Field(ge=-100, le=100, allow_inf_nan=False)] = 4.0

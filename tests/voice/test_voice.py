@@ -5,16 +5,18 @@ from __future__ import annotations
 import asyncio
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from babi.config import Config, parse_config
 from babi.errors import ConfigError
 from babi.voice.asr import AsrConfig, AsrMode, Recognizer
 from babi.voice.capture import PcmBufferSource
+from babi.voice.capture.source import float_to_pcm16
 from babi.voice.cleanup import CleanupConfig
 from babi.voice.frontend import Heard, VoiceFrontEnd
 from babi.voice.vad import VadConfig
-from tests.support.clips import silence
+from tests.support.clips import active_bounds, espeak, silence
 
 from .support import Collector, clip, needs_espeak, word_overlap
 
@@ -30,6 +32,7 @@ async def hear(
     vad: VadConfig | None = None,
     mode: str = "both",
     command_end_silence_ms: int = AsrConfig().command_end_silence_ms,
+    continued_end_silence_ms: int = AsrConfig().continued_end_silence_ms,
     is_speaking=lambda: False,
     frame_ms: int = 30,
     recognizer: Recognizer | None = None,
@@ -43,6 +46,7 @@ async def hear(
             model_path=model_path,
             mode=mode,
             command_end_silence_ms=command_end_silence_ms,
+            continued_end_silence_ms=continued_end_silence_ms,
         ),
         on_heard=got,
         is_speaking=is_speaking,
@@ -136,7 +140,8 @@ async def test_a_long_monologue_is_cut_at_the_maximum_length(model_path: Path) -
 
 
 async def test_a_command_sentence_ends_after_the_command_silence(model_path: Path) -> None:
-    vad = VadConfig(end_silence_ms=600)
+    vad = VadConfig(end_silence_ms=800)
+    longest = AsrConfig().continued_end_silence_ms / 1000
     for command, name, voice, rate in [
         ("open", "open", "en-us", 160),
         ("come on", "come_on", "en+f3", 140),
@@ -150,11 +155,42 @@ async def test_a_command_sentence_ends_after_the_command_silence(model_path: Pat
         assert h.early_commit and h.mode is AsrMode.GRAMMAR and h.end_reason == "command_silence"
         assert h.intent is not None and h.intent.command is not None and h.intent.command.name == name
         after_speech = h.pos_final - c.speech_end
-        assert 0 <= after_speech < 0.6 - 0.2, f"{command}: decided {after_speech * 1000:.0f} ms after speech"
+        assert 0 <= after_speech < longest + 0.15, f"{command}: decided {after_speech * 1000:.0f} ms after speech"
         # With the rule off, the same clip waits for the end-of-utterance silence.
         late, _ = await hear(c.pcm, model_path, vad=vad, command_end_silence_ms=0)
         assert [x.early_commit for x in late] == [False]
-        assert late[0].pos_final - late[0].pos_speech_end >= 0.6 - 1e-6
+        assert late[0].pos_final - late[0].pos_speech_end >= 0.8 - 1e-6
+
+
+async def test_a_speaker_who_pauses_inside_a_command_is_not_cut_at_the_pause(model_path: Path) -> None:
+    """ "open up ... now": the 200 ms pause ends the utterance under a 150 ms command
+    silence (the second round's rule), not under the longer one for a sentence that does
+    not end in a tail."""
+    head, tail = espeak("open up", "en-us", 160), espeak("now", "en-us", 160)
+    head, tail = head[slice(*active_bounds(head))], tail[slice(*active_bounds(tail))]
+    lead, pause = np.zeros(8000, np.float32), np.zeros(3200, np.float32)
+    speech = np.concatenate([lead, head, pause, tail, np.zeros(16000, np.float32)])
+    end = (len(lead) + len(head) + len(pause) + len(tail)) / 16000
+    pcm = float_to_pcm16(speech)
+    heard, _ = await hear(pcm, model_path)
+    assert [h.intent.command.name for h in heard if h.intent is not None and h.intent.is_command] == ["open"]
+    assert heard[0].pos_final >= end - 0.05, f"decided {(end - heard[0].pos_final) * 1000:.0f} ms before the end"
+    cut, _ = await hear(pcm, model_path, continued_end_silence_ms=150)
+    assert cut[0].pos_final < end - 0.05 and cut[0].end_reason == "command_silence"
+
+
+async def test_a_negated_command_is_heard_as_its_own_chat_sentence(model_path: Path) -> None:
+    """The grammar holds "don't open up" as a chat sentence: the negated reading wins and
+    moves nothing (two voices, clean and at 20 dB)."""
+    for text, voice, rate, snr_db in [
+        ("don't open up", "en-us", 160, None),
+        ("please don't turn around", "en-gb", 170, None),
+        ("do not close", "en-us", 160, 20.0),
+    ]:
+        heard, front = await hear(clip(text, voice, rate, snr_db).pcm, model_path)
+        assert text in front.grammar
+        assert [h.intent.is_command for h in heard if h.intent is not None] == [False], (text, heard)
+        assert heard[0].grammar_text == text, (text, heard[0].grammar_text)
 
 
 async def test_chat_does_not_end_early_on_the_shorter_silence(model_path: Path) -> None:
