@@ -99,6 +99,8 @@ def test_thesis_chinese_chat_lines_are_chat(text):
         "please don't stop",
         "never ever spin",
         "do not you dare... no: do not dance",
+        "i don't want you to stop",
+        "I don't want to stop",
     ],
 )
 def test_negated_phrases_are_not_commands(text):
