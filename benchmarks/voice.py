@@ -106,6 +106,7 @@ DECISION_KNOBS = (
     "command_weight",
     "free_agreement",
     "cleaned_grammar",
+    "negation_sentences",
 )
 """The `[voice.decision]` settings the command line can override."""
 
@@ -120,6 +121,9 @@ def _voice_config(args: argparse.Namespace, *, grammar_only: bool) -> Any:
             "command_end_silence_ms": base.asr.command_end_silence_ms
             if args.command_end_silence_ms is None
             else args.command_end_silence_ms,
+            "continued_end_silence_ms": base.asr.continued_end_silence_ms
+            if args.continued_end_silence_ms is None
+            else args.continued_end_silence_ms,
         }
     )
     decision = base.decision.model_copy(
@@ -223,7 +227,14 @@ def run_fast(split: str, items: list[Item], args: argparse.Namespace, progress: 
     index = {it.key: i for i, it in enumerate(_split_items(split))}
     indices = [index[it.key] for it in items]
     knobs = {
-        k: getattr(args, k) for k in ("command_end_silence_ms", *DECISION_KNOBS, "noise_suppression", "grammar_only")
+        k: getattr(args, k)
+        for k in (
+            "command_end_silence_ms",
+            "continued_end_silence_ms",
+            *DECISION_KNOBS,
+            "noise_suppression",
+            "grammar_only",
+        )
     }
     chunks = [indices[i : i + 40] for i in range(0, len(indices), 40)]
     bar = None
@@ -286,10 +297,12 @@ async def run_paced(
             knobs += f"free_agreement = {args.free_agreement}\n"
         if args.cleaned_grammar is not None:
             knobs += f"cleaned_grammar = {'true' if args.cleaned_grammar else 'false'}\n"
-        asr = (
-            f"command_end_silence_ms = {args.command_end_silence_ms}\n"
-            if args.command_end_silence_ms is not None
-            else ""
+        if args.negation_sentences is not None:
+            knobs += f"negation_sentences = {'true' if args.negation_sentences else 'false'}\n"
+        asr = "".join(
+            f"{k} = {getattr(args, k)}\n"
+            for k in ("command_end_silence_ms", "continued_end_silence_ms")
+            if getattr(args, k) is not None
         )
         ns = f"noise_suppression = {args.noise_suppression}\n" if args.noise_suppression is not None else ""
         config = parse_config(
@@ -619,6 +632,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--fast", action="store_true", help="accuracy only: no paced run, no daemon")
     parser.add_argument("--conditions", nargs="+", help='only these conditions ("clean", "white 10 dB", ...)')
     parser.add_argument("--limit", type=int, help="every k-th clip only (quick looks)")
+    parser.add_argument(
+        "--added",
+        nargs="?",
+        const="all",
+        choices=["all", "pausing"],
+        help="only the tuning clips added in the third round (or only its voices that pause between words)",
+    )
     parser.add_argument("--paced-per-cell", type=int, default=2, help="paced clips per command and condition (0: all)")
     parser.add_argument("--determinism", type=int, default=6, help="clips for the determinism check (0: skip)")
     parser.add_argument("--idle-seconds", type=float, default=20.0)
@@ -637,6 +657,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--command-weight", type=int)
     parser.add_argument("--free-agreement", type=float)
     parser.add_argument("--cleaned-grammar", type=int, choices=[0, 1])
+    parser.add_argument("--negation-sentences", type=int, choices=[0, 1])
     parser.add_argument(
         "--grammar-only",
         action="store_true",
@@ -644,6 +665,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--noise-suppression", type=int)
     parser.add_argument("--command-end-silence-ms", type=int)
+    parser.add_argument("--continued-end-silence-ms", type=int)
     args = parser.parse_args(argv)
     if args.rss_child:
         print(json.dumps(asyncio.run(_rss_child(Path(args.rss_child)))))
@@ -654,6 +676,11 @@ def main(argv: list[str] | None = None) -> int:
     items = _split_items(args.split)
     if args.conditions:
         items = [it for it in items if it.condition in args.conditions]
+    if args.added:
+        items = [it for it in items if voice_corpus.added(it.key)]
+        if args.added == "pausing":
+            pausing = {v.label for v in voice_corpus.TUNE_PAUSING_VOICES}
+            items = [it for it in items if it.voice in pausing]
     if args.limit:
         items = items[:: args.limit]
     t0 = time.perf_counter()
@@ -699,8 +726,10 @@ def main(argv: list[str] | None = None) -> int:
             "sink_words",
             "free_agreement",
             "cleaned_grammar",
+            "negation_sentences",
             "noise_suppression",
             "command_end_silence_ms",
+            "continued_end_silence_ms",
             "grammar_only",
         )
     }

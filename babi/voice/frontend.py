@@ -11,8 +11,9 @@ decided on the grammar recognizer's n best readings (`babi.voice.decision`); whe
 margin falls short, the free text and a second grammar recognizer on the cleaned audio
 give a second opinion. The free text is otherwise only what chat gets. An utterance whose grammar partial is a whole command
 sentence ends after ``command_end_silence_ms`` of silence instead of the VAD's
-``end_silence_ms``, and is decided at once: the command does not wait for the free
-recognizer.
+``end_silence_ms`` (``continued_end_silence_ms`` when it does not end in a tail: "please
+dance" may go on "for me"), and is decided at once: the command does not wait for the
+free recognizer.
 
 Half duplex: while the robot speaks (`is_speaking()`), its own voice reaches the
 microphone, so only a stop word gets through (barge-in); everything else is dropped.
@@ -147,6 +148,7 @@ class VoiceFrontEnd:
             self.decider.config.sink_words,
             extra=self.stop_words,
             weight=self.decider.config.command_weight,
+            negations=self.decider.config.negation_sentences,
         )
         self.cleanup_config = cleanup or CleanupConfig()
         self._recognizer = recognizer
@@ -173,8 +175,10 @@ class VoiceFrontEnd:
             "tolerance_still": self.decider.config.tolerance_still,
             "free_agreement": self.decider.config.free_agreement,
             "cleaned_grammar": self.cleaned_grammar,
+            "negation_sentences": self.decider.config.negation_sentences,
             "end_silence_ms": self.vad_config.end_silence_ms,
             "command_end_silence_ms": self.asr_config.command_end_silence_ms,
+            "continued_end_silence_ms": self.asr_config.continued_end_silence_ms,
             "language": self.matcher.language,
         }
 
@@ -300,6 +304,10 @@ class VoiceFrontEnd:
         intent = self.decider.command_in(utt.partial)
         if intent is None:
             return False
+        if not self.matcher.ends_in_tail(utt.partial):
+            need = max(need, self.asr_config.continued_end_silence_ms)
+            if self._segmenter.trailing_silence_ms + 1e-9 < need:
+                return False
         return not utt.while_speaking or bool(intent.command and intent.command.stop)
 
     async def _feed(
