@@ -506,7 +506,7 @@ class AsrConfig(Section):
     much silence (as the VAD counts it: about 90 ms after the true end of speech)
     instead of the VAD's ``end_silence_ms``, and decide at once; 0 turns it off
     (docs/voice.md, "Endpointing")."""
-    continued_end_silence_ms: Annotated[int, Field(ge=0, le=10_000)] = 300
+    continued_end_silence_ms: Annotated[int, Field(ge=0, le=10_000)] = 150
     """The same for a command sentence the speaker may still be continuing (it does not
     end in a tail: "please dance" may go on "for me"): the longer of the two applies."""
     backend: Literal["vosk", "wyoming"] = "vosk"

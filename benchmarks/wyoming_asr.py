@@ -176,9 +176,10 @@ async def run(args: argparse.Namespace) -> dict[str, Any]:
                 )
                 parts.append(emu)
                 emulators.append(emu.first.removeprefix("pty: "))
-            local, sock_local = start_daemon(tmp, "local", emulators[0], "")
+            asr = "[voice.asr]\n" + args.asr
+            local, sock_local = start_daemon(tmp, "local", emulators[0], asr)
             remote, sock_remote = start_daemon(
-                tmp, "wyoming", emulators[1], f'[voice.asr]\nbackend = "wyoming"\nuri = "tcp://127.0.0.1:{port}"\n'
+                tmp, "wyoming", emulators[1], f'{asr}\nbackend = "wyoming"\nuri = "tcp://127.0.0.1:{port}"\n'
             )
             parts += [local, remote]
             await wait_ready(sock_local)
@@ -281,6 +282,9 @@ def main() -> int:
     parser.add_argument("--quick", action="store_true", help="clean speech only (18 commands a pass)")
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--records", type=Path, help="write every pass's records here (JSON)")
+    parser.add_argument(
+        "--asr", default="", help='more [voice.asr] settings for both daemons, e.g. "continued_end_silence_ms = 150"'
+    )
     parser.add_argument("--png", type=Path, default=REPO / "docs" / "img" / "wyoming_asr_latency.png")
     args = parser.parse_args()
     summary = asyncio.run(run(args))

@@ -164,15 +164,15 @@ async def test_a_command_sentence_ends_after_the_command_silence(model_path: Pat
 
 async def test_a_speaker_who_pauses_inside_a_command_is_not_cut_at_the_pause(model_path: Path) -> None:
     """ "open up ... now": the 200 ms pause ends the utterance under a 150 ms command
-    silence (the second round's rule), not under the longer one for a sentence that does
-    not end in a tail."""
+    silence (the default), not under a longer one for a sentence that does not end in a
+    tail (``continued_end_silence_ms = 300``)."""
     head, tail = espeak("open up", "en-us", 160), espeak("now", "en-us", 160)
     head, tail = head[slice(*active_bounds(head))], tail[slice(*active_bounds(tail))]
     lead, pause = np.zeros(8000, np.float32), np.zeros(3200, np.float32)
     speech = np.concatenate([lead, head, pause, tail, np.zeros(16000, np.float32)])
     end = (len(lead) + len(head) + len(pause) + len(tail)) / 16000
     pcm = float_to_pcm16(speech)
-    heard, _ = await hear(pcm, model_path)
+    heard, _ = await hear(pcm, model_path, continued_end_silence_ms=300)
     assert [h.intent.command.name for h in heard if h.intent is not None and h.intent.is_command] == ["open"]
     assert heard[0].pos_final >= end - 0.05, f"decided {(end - heard[0].pos_final) * 1000:.0f} ms before the end"
     cut, _ = await hear(pcm, model_path, continued_end_silence_ms=150)
