@@ -27,14 +27,10 @@ from pathlib import Path
 import numpy as np
 from playwright.sync_api import Page, sync_playwright
 
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from tests.support.browser import CHROMIUM, CHROMIUM_ARGS
+
 SAYINGS = ["Are you happy?", "What is the capital of Atlantis?", "Can I chat with you?", "Tell me a joke"]
 """Answers with pleasure, sadness, pleasure and none: the face changes with most of them."""
 
@@ -122,7 +118,7 @@ def main() -> int:
         emulator, daemon, sock, url = start(Path(tmp))
         try:
             with sync_playwright() as playwright:
-                browser = playwright.chromium.launch(executable_path="/usr/bin/chromium", args=CHROMIUM_ARGS)
+                browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
                 face = browser.new_page(viewport={"width": 360, "height": 740})
                 face.goto(url + "face")
                 face.wait_for_function("() => document.getElementById('face').dataset.emotion === 'surprise'")

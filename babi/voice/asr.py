@@ -465,9 +465,11 @@ class Recognizer:
     async def finish(self) -> Hypothesis:
         """Close the utterance and return its text; the recognizer is ready for the next."""
         readings = await self.finish_grammar()
-        free = await self.finish_free()
-        grammar = readings[0].text if readings else None
-        hyp = self.choose(grammar, free)
+        return self.hypothesis(readings, await self.finish_free())
+
+    def hypothesis(self, readings: list[Alternative], free: str | None) -> Hypothesis:
+        """The utterance's text from its grammar readings and free text, as `finish` gives it."""
+        hyp = self.choose(readings[0].text if readings else None, free)
         return Hypothesis(hyp.text, hyp.mode, hyp.grammar_text, hyp.free_text, tuple(readings))
 
     async def finish_grammar(self) -> list[Alternative]:

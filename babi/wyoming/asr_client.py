@@ -212,11 +212,6 @@ class WyomingRecognizer:
         """The transcript's free text; the utterance's connection is closed."""
         return (await self._transcript()).free_text
 
-    async def finish(self) -> Hypothesis:
-        """Both steps at once: the transcript as one `Hypothesis`."""
-        await self.finish_grammars()
-        return await self._transcript()
-
     async def reset(self) -> None:
         await self._close()
 

@@ -200,9 +200,7 @@ class AsrHandler(AsyncEventHandler):
         readings, cleaned = await recognizer.finish_grammars()
         data = {"readings": [[r.text, r.score] for r in readings], "cleaned": [[r.text, r.score] for r in cleaned]}
         await self.write_event(Event(type=READINGS, data=data))
-        free = await recognizer.finish_free()
-        hyp = recognizer.choose(readings[0].text if readings else None, free)
-        return Hypothesis(hyp.text, hyp.mode, hyp.grammar_text, hyp.free_text, tuple(readings))
+        return recognizer.hypothesis(readings, await recognizer.finish_free())
 
     async def _recognizer_for(self, kind: _Kind) -> Recognizer:
         if self._recognizer is not None and self._recognizer_kind == kind:

@@ -24,22 +24,14 @@ from babi.design.store import DesignStore
 from babi.design.studio import EmulatorBody, create_studio_app
 from babi.design.studio.serve import standalone_app
 from babi.design.wireframe import body_model
+from tests.support.browser import CHROMIUM, CHROMIUM_ARGS
 
-CHROMIUM = "/usr/bin/chromium"
-ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
 if shutil.which(CHROMIUM) is None:
     pytest.fail(f"{CHROMIUM} is missing: apt-get install chromium (scripts/test does)", pytrace=False)
-from playwright.async_api import Page, async_playwright  # noqa: E402
+from playwright.async_api import Page, async_playwright
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
-import iec_study as study  # noqa: E402
+import iec_study as study
 
 
 @dataclass
@@ -62,7 +54,7 @@ async def studio(tmp_path: Path) -> AsyncIterator[Studio]:
         url = f"http://127.0.0.1:{runner.addresses[0][1]}/design/"
         try:
             async with async_playwright() as p:
-                browser = await p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+                browser = await p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
                 try:
                     page = await browser.new_page(viewport={"width": 1400, "height": 1000})
                     console: list[str] = []
@@ -324,7 +316,7 @@ async def test_simulated_users_reach_the_same_result_through_the_page_as_through
     seed = study.TUNING_SEED
     opened: list[tuple[web.AppRunner, Page]] = []
     async with async_playwright() as p:
-        browser = await p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        browser = await p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
 
         async def page_ui(session_seed: int) -> study.DesignUI:
             """A fresh studio seeded like the engine run, and a page on it."""

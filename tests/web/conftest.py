@@ -16,17 +16,9 @@ import pytest
 from playwright.sync_api import Browser, BrowserContext, ConsoleMessage, Page, Playwright, sync_playwright
 
 from tests.conftest import REPO, DaemonProcess, EmulatorProcess, babi, start_daemon, start_emulator
+from tests.support.browser import CHROMIUM, CHROMIUM_ARGS
 
 T = TypeVar("T")
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
 PHONE = {"width": 360, "height": 740}
 PHONE_LANDSCAPE = {"width": 740, "height": 360}
 DESKTOP = {"width": 1280, "height": 900}
