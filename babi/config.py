@@ -506,9 +506,14 @@ class AsrConfig(Section):
     much silence (as the VAD counts it: about 90 ms after the true end of speech)
     instead of the VAD's ``end_silence_ms``, and decide at once; 0 turns it off
     (docs/voice.md, "Endpointing")."""
-    continued_end_silence_ms: Annotated[int, Field(ge=0, le=10_000)] = 150
+    continued_end_silence_ms: Annotated[int, Field(ge=0, le=10_000)] = 300
     """The same for a command sentence the speaker may still be continuing (it does not
     end in a tail: "please dance" may go on "for me"): the longer of the two applies."""
+    command_stable_ms: Annotated[int, Field(ge=0, le=10_000)] = 600
+    """When the grammar partial has been the same whole command sentence for this much
+    audio, end the utterance even if the VAD still hears sound: in steady noise it calls
+    the noise speech and the silence rules never come (docs/voice.md, "Endpointing");
+    0 turns it off."""
     backend: Literal["vosk", "wyoming"] = "vosk"
     """"vosk" (in-process) or "wyoming": a Wyoming speech-to-text service at `uri`
     (faster-whisper, or `babi serve asr` on a bigger machine)."""

@@ -110,6 +110,9 @@ DECISION_KNOBS = (
 )
 """The `[voice.decision]` settings the command line can override."""
 
+ASR_KNOBS = ("command_end_silence_ms", "continued_end_silence_ms", "command_stable_ms")
+"""The `[voice.asr]` endpointing settings the command line can override."""
+
 
 def _voice_config(args: argparse.Namespace, *, grammar_only: bool) -> Any:
     from babi.config import AsrMode, VoiceConfig
@@ -118,12 +121,7 @@ def _voice_config(args: argparse.Namespace, *, grammar_only: bool) -> Any:
     asr = base.asr.model_copy(
         update={
             "mode": AsrMode.GRAMMAR if grammar_only else base.asr.mode,
-            "command_end_silence_ms": base.asr.command_end_silence_ms
-            if args.command_end_silence_ms is None
-            else args.command_end_silence_ms,
-            "continued_end_silence_ms": base.asr.continued_end_silence_ms
-            if args.continued_end_silence_ms is None
-            else args.continued_end_silence_ms,
+            **{k: getattr(args, k) for k in ASR_KNOBS if getattr(args, k) is not None},
         }
     )
     decision = base.decision.model_copy(
@@ -229,8 +227,7 @@ def run_fast(split: str, items: list[Item], args: argparse.Namespace, progress: 
     knobs = {
         k: getattr(args, k)
         for k in (
-            "command_end_silence_ms",
-            "continued_end_silence_ms",
+            *ASR_KNOBS,
             *DECISION_KNOBS,
             "noise_suppression",
             "grammar_only",
@@ -299,11 +296,7 @@ async def run_paced(
             knobs += f"cleaned_grammar = {'true' if args.cleaned_grammar else 'false'}\n"
         if args.negation_sentences is not None:
             knobs += f"negation_sentences = {'true' if args.negation_sentences else 'false'}\n"
-        asr = "".join(
-            f"{k} = {getattr(args, k)}\n"
-            for k in ("command_end_silence_ms", "continued_end_silence_ms")
-            if getattr(args, k) is not None
-        )
+        asr = "".join(f"{k} = {getattr(args, k)}\n" for k in ASR_KNOBS if getattr(args, k) is not None)
         ns = f"noise_suppression = {args.noise_suppression}\n" if args.noise_suppression is not None else ""
         config = parse_config(
             f'[transport]\nkind = "serial"\n[transport.serial]\nport = "{pty}"\n'
@@ -666,6 +659,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--noise-suppression", type=int)
     parser.add_argument("--command-end-silence-ms", type=int)
     parser.add_argument("--continued-end-silence-ms", type=int)
+    parser.add_argument("--command-stable-ms", type=int)
     args = parser.parse_args(argv)
     if args.rss_child:
         print(json.dumps(asyncio.run(_rss_child(Path(args.rss_child)))))
@@ -728,8 +722,7 @@ def main(argv: list[str] | None = None) -> int:
             "cleaned_grammar",
             "negation_sentences",
             "noise_suppression",
-            "command_end_silence_ms",
-            "continued_end_silence_ms",
+            *ASR_KNOBS,
             "grammar_only",
         )
     }

@@ -12,8 +12,9 @@ margin falls short, the free text and a second grammar recognizer on the cleaned
 give a second opinion. The free text is otherwise only what chat gets. An utterance whose grammar partial is a whole command
 sentence ends after ``command_end_silence_ms`` of silence instead of the VAD's
 ``end_silence_ms`` (``continued_end_silence_ms`` when it does not end in a tail: "please
-dance" may go on "for me"), and is decided at once: the command does not wait for the
-free recognizer.
+dance" may go on "for me"), or when the partial has stayed that sentence for
+``command_stable_ms`` while the VAD hears only sound (steady noise, babble), and is
+decided at once: the command does not wait for the free recognizer.
 
 Half duplex: while the robot speaks (`is_speaking()`), its own voice reaches the
 microphone, so only a stop word gets through (barge-in); everything else is dropped.
@@ -103,8 +104,17 @@ class _Utterance:
     t_last_speech: float
     pos_last_speech: float
     partial: str = ""
+    pos_partial: float = 0.0
+    """Where the partial last changed."""
+    silence_ms: float = 0.0
+    """The VAD's non-speech run up to the newest frame."""
+    resumed: bool = False
+    """Speech came back after a pause since the partial last changed: the speaker goes on."""
     while_speaking: bool = False
 
+
+_PAUSE_MS = 90
+"""Non-speech this long, then speech again, is a pause; shorter runs are the VAD flickering."""
 
 HeardHandler = Callable[[Heard], Awaitable[None]]
 Commands = Sequence[str] | IntentMatcher | MultilingualMatcher | None
@@ -179,6 +189,7 @@ class VoiceFrontEnd:
             "end_silence_ms": self.vad_config.end_silence_ms,
             "command_end_silence_ms": self.asr_config.command_end_silence_ms,
             "continued_end_silence_ms": self.asr_config.continued_end_silence_ms,
+            "command_stable_ms": self.asr_config.command_stable_ms,
             "language": self.matcher.language,
         }
 
@@ -292,23 +303,31 @@ class VoiceFrontEnd:
             return
         assert isinstance(decision, Speech)
         await self._feed(asr, *decision.frame)
-        if self._utt is utt and self._command_heard_then_silence(utt):
-            await self._on_decision(asr, self._segmenter.end_now(EndReason.COMMAND_SILENCE), frame, frame_s)
+        if self._utt is utt and (reason := self._command_ended(utt, decision.frame[0])) is not None:
+            await self._on_decision(asr, self._segmenter.end_now(reason), frame, frame_s)
 
-    def _command_heard_then_silence(self, utt: _Utterance) -> bool:
-        need = self.asr_config.command_end_silence_ms
-        if need <= 0 or self._segmenter.trailing_silence_ms + 1e-9 < need:
-            return False
+    def _command_ended(self, utt: _Utterance, frame: AudioFrame) -> EndReason | None:
+        """Why a command sentence ends here, before the VAD's end silence: silence after it
+        (longer if it may go on), or the partial unchanged for ``command_stable_ms`` of
+        audio the VAD calls speech (steady noise and babble are speech to it, and the
+        silence never comes). Not after a pause and speech again: the speaker goes on, and
+        the partial lags their next word."""
         if self._segmenter.voiced_ms < self.vad_config.min_speech_ms:
-            return False
+            return None
         intent = self.decider.command_in(utt.partial)
-        if intent is None:
-            return False
+        if intent is None or (utt.while_speaking and not (intent.command and intent.command.stop)):
+            return None
+        cfg = self.asr_config
+        stable = cfg.command_stable_ms
+        unchanged_ms = (frame.pos - utt.pos_partial) * 1000 + 1e-6
+        if stable > 0 and utt.silence_ms == 0 and not utt.resumed and unchanged_ms >= stable:
+            return EndReason.COMMAND_STABLE
+        need = cfg.command_end_silence_ms
+        if need <= 0:
+            return None
         if not self.matcher.ends_in_tail(utt.partial):
-            need = max(need, self.asr_config.continued_end_silence_ms)
-            if self._segmenter.trailing_silence_ms + 1e-9 < need:
-                return False
-        return not utt.while_speaking or bool(intent.command and intent.command.stop)
+            need = max(need, cfg.continued_end_silence_ms)
+        return EndReason.COMMAND_SILENCE if self._segmenter.trailing_silence_ms + 1e-9 >= need else None
 
     async def _feed(
         self, asr: StreamingRecognizer, frame: AudioFrame, is_speech: bool, cleaned: bytes | None = None
@@ -318,13 +337,19 @@ class VoiceFrontEnd:
         utt.while_speaking |= self.is_speaking()
         if is_speech:
             utt.t_last_speech, utt.pos_last_speech = frame.t, frame.pos
-        utt.partial = await asr.accept(frame.pcm, cleaned)
+            utt.resumed |= utt.silence_ms >= _PAUSE_MS
+            utt.silence_ms = 0.0
+        else:
+            utt.silence_ms += self.vad_config.frame_ms
+        partial = await asr.accept(frame.pcm, cleaned)
+        if partial != utt.partial:
+            utt.partial, utt.pos_partial, utt.resumed = partial, frame.pos, False
         self.stats.recognized_frames += 1
 
     async def _decide(self, asr: StreamingRecognizer, utt: _Utterance, frame: AudioFrame, reason: EndReason) -> None:
         """Grammar readings first: a command is emitted without waiting for the free
         recognizer, whose text only chat needs (it is finished behind, in order)."""
-        early = reason is EndReason.COMMAND_SILENCE
+        early = reason in (EndReason.COMMAND_SILENCE, EndReason.COMMAND_STABLE)
         readings, cleaned = await asr.finish_grammars()
         decision = self.decider.decide(readings)
         if decision.is_command:

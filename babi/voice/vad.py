@@ -47,6 +47,8 @@ class EndReason(StrEnum):
     """The input ended mid-utterance."""
     COMMAND_SILENCE = "command_silence"
     """Ended by the front end: a command phrase was heard and a shorter silence followed."""
+    COMMAND_STABLE = "command_stable"
+    """Ended by the front end: the grammar partial stayed one command sentence long enough."""
 
 
 @dataclass(frozen=True, slots=True)

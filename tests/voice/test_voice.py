@@ -17,6 +17,7 @@ from babi.voice.cleanup import CleanupConfig
 from babi.voice.frontend import Heard, VoiceFrontEnd
 from babi.voice.vad import VadConfig
 from tests.support.clips import active_bounds, espeak, silence
+from tests.support.speech import babble, mix, to_pcm16
 
 from .support import Collector, clip, needs_espeak, word_overlap
 
@@ -33,6 +34,7 @@ async def hear(
     mode: str = "both",
     command_end_silence_ms: int = AsrConfig().command_end_silence_ms,
     continued_end_silence_ms: int = AsrConfig().continued_end_silence_ms,
+    command_stable_ms: int = AsrConfig().command_stable_ms,
     is_speaking=lambda: False,
     frame_ms: int = 30,
     recognizer: Recognizer | None = None,
@@ -47,6 +49,7 @@ async def hear(
             mode=mode,
             command_end_silence_ms=command_end_silence_ms,
             continued_end_silence_ms=continued_end_silence_ms,
+            command_stable_ms=command_stable_ms,
         ),
         on_heard=got,
         is_speaking=is_speaking,
@@ -162,21 +165,63 @@ async def test_a_command_sentence_ends_after_the_command_silence(model_path: Pat
         assert late[0].pos_final - late[0].pos_speech_end >= 0.8 - 1e-6
 
 
-async def test_a_speaker_who_pauses_inside_a_command_is_not_cut_at_the_pause(model_path: Path) -> None:
+def _paused(head: str, tail: str, voice: str, rate: int, pause_s: float = 0.2) -> tuple[bytes, float]:
+    """`head`, a pause, `tail`: the clip and where its speech ends (s)."""
+    first, second = espeak(head, voice, rate), espeak(tail, voice, rate)
+    first, second = first[slice(*active_bounds(first))], second[slice(*active_bounds(second))]
+    lead, pause = np.zeros(8000, np.float32), np.zeros(int(16000 * pause_s), np.float32)
+    speech = np.concatenate([lead, first, pause, second, np.zeros(16000, np.float32)])
+    return float_to_pcm16(speech), (len(lead) + len(first) + len(pause) + len(second)) / 16000
+
+
+@pytest.mark.parametrize(
+    ("head", "tail", "name", "voice", "rate"),
+    [("open up", "now", "open", "en-us", 160), ("fold up", "again", "close", "en-us+f4", 165)],
+)
+async def test_a_speaker_who_pauses_inside_a_command_is_not_cut_at_the_pause(
+    model_path: Path, head: str, tail: str, name: str, voice: str, rate: int
+) -> None:
     """ "open up ... now": the 200 ms pause ends the utterance under a 150 ms command
     silence (the default), not under a longer one for a sentence that does not end in a
-    tail (``continued_end_silence_ms = 300``)."""
-    head, tail = espeak("open up", "en-us", 160), espeak("now", "en-us", 160)
-    head, tail = head[slice(*active_bounds(head))], tail[slice(*active_bounds(tail))]
-    lead, pause = np.zeros(8000, np.float32), np.zeros(3200, np.float32)
-    speech = np.concatenate([lead, head, pause, tail, np.zeros(16000, np.float32)])
-    end = (len(lead) + len(head) + len(pause) + len(tail)) / 16000
-    pcm = float_to_pcm16(speech)
+    tail (``continued_end_silence_ms = 300``). Nor does the partial that stays "fold up"
+    while "again" is spoken after the pause (``command_stable_ms``): speech after a pause
+    means the speaker goes on."""
+    pcm, end = _paused(head, tail, voice, rate)
     heard, _ = await hear(pcm, model_path, continued_end_silence_ms=300)
-    assert [h.intent.command.name for h in heard if h.intent is not None and h.intent.is_command] == ["open"]
+    assert [h.intent.command.name for h in heard if h.intent is not None and h.intent.is_command] == [name]
     assert heard[0].pos_final >= end - 0.05, f"decided {(end - heard[0].pos_final) * 1000:.0f} ms before the end"
+    assert heard[0].grammar_text == f"{head} {tail}"
     cut, _ = await hear(pcm, model_path, continued_end_silence_ms=150)
     assert cut[0].pos_final < end - 0.05 and cut[0].end_reason == "command_silence"
+
+
+async def test_a_command_in_babble_ends_when_its_partial_stops_changing(model_path: Path) -> None:
+    """Babble is speech to the VAD, so no silence rule ends the command: the grammar
+    partial staying one command sentence for ``command_stable_ms`` does (10 dB babble of
+    three talkers, 3 s of it after the command)."""
+    talkers = [
+        espeak(text, voice, 170)
+        for text, voice in [
+            ("the weather was nice all week and we went to the market", "en-gb"),
+            ("my brother said he would call me after dinner tonight", "en-us+f3"),
+            ("there is a lot of traffic on the bridge this morning", "en-us+m3"),
+        ]
+    ]
+    for command, name in [("turn around", "rotate"), ("sing a song", "sing")]:
+        speech = espeak(command, "en-us", 160)
+        speech = speech[slice(*active_bounds(speech))]
+        padded = np.concatenate([np.zeros(8000, np.float32), speech, np.zeros(48000, np.float32)])
+        end = (8000 + len(speech)) / 16000
+        noise = babble(talkers, len(padded), np.random.default_rng(1))
+        pcm = to_pcm16(mix(padded, noise, 10.0))
+        heard, _ = await hear(pcm, model_path)
+        first = heard[0]
+        assert first.intent is not None and first.intent.command is not None and first.intent.command.name == name
+        assert first.end_reason == "command_stable" and first.early_commit
+        assert 0 <= first.pos_final - end < 0.8, f"{command}: decided {(first.pos_final - end) * 1000:.0f} ms after"
+        # Without the rule the VAD hears the babble to the end of the clip.
+        late, _ = await hear(pcm, model_path, command_stable_ms=0)
+        assert late[0].end_reason == "flush" and late[0].pos_final - end > 2.5
 
 
 async def test_a_negated_command_is_heard_as_its_own_chat_sentence(model_path: Path) -> None:
