@@ -72,7 +72,8 @@ def by_clip(records: list[dict[str, Any]], starts: list[float]) -> dict[int, flo
         first = r["extra"].get("timings_ms", {}).get("first_code")
         if first is None:
             continue
-        clip = bisect.bisect_right(starts, r["speech_start_s"]) - 1
+        # By where the speech ended: in noise the VAD opens the utterance in the previous clip's tail.
+        clip = bisect.bisect_right(starts, r["speech_end_s"]) - 1
         firsts.setdefault(clip, first)
     return firsts
 

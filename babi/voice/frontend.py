@@ -13,7 +13,7 @@ give a second opinion. The free text is otherwise only what chat gets. An uttera
 sentence ends after ``command_end_silence_ms`` of silence instead of the VAD's
 ``end_silence_ms`` (``continued_end_silence_ms`` when it does not end in a tail: "please
 dance" may go on "for me"), or when the partial has stayed that sentence for
-``command_stable_ms`` while the VAD hears only sound (steady noise, babble), and is
+``command_stable_ms`` while the VAD hears only the background (steady noise, babble), and is
 decided at once: the command does not wait for the free recognizer.
 
 Half duplex: while the robot speaks (`is_speaking()`), its own voice reaches the
@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+from collections import deque
 from collections.abc import AsyncIterator, Awaitable, Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -110,11 +111,24 @@ class _Utterance:
     """The VAD's non-speech run up to the newest frame."""
     resumed: bool = False
     """Speech came back after a pause since the partial last changed: the speaker goes on."""
+    peak_db: float = -120.0
+    """The loudest frame the VAD called speech."""
+    recent_db: deque[float] = field(default_factory=lambda: deque(maxlen=_QUIET_FRAMES))
+    """The newest frames' levels."""
     while_speaking: bool = False
 
 
 _PAUSE_MS = 90
 """Non-speech this long, then speech again, is a pause; shorter runs are the VAD flickering."""
+_QUIET_FRAMES = 10
+_QUIET_BELOW_PEAK_DB = 10.0
+"""The speaker has stopped when the newest `_QUIET_FRAMES` frames are all this far below the
+utterance's loudest: what is left is the background (babble, a fan), not their next word."""
+
+
+def _quiet(utt: _Utterance) -> bool:
+    return max(utt.recent_db, default=-120.0) <= utt.peak_db - _QUIET_BELOW_PEAK_DB
+
 
 HeardHandler = Callable[[Heard], Awaitable[None]]
 Commands = Sequence[str] | IntentMatcher | MultilingualMatcher | None
@@ -310,8 +324,9 @@ class VoiceFrontEnd:
         """Why a command sentence ends here, before the VAD's end silence: silence after it
         (longer if it may go on), or the partial unchanged for ``command_stable_ms`` of
         audio the VAD calls speech (steady noise and babble are speech to it, and the
-        silence never comes). Not after a pause and speech again: the speaker goes on, and
-        the partial lags their next word."""
+        silence never comes), once the newest frames are well below the speaker's level.
+        Not after a pause and speech again: the speaker goes on, and the partial lags their
+        next word."""
         if self._segmenter.voiced_ms < self.vad_config.min_speech_ms:
             return None
         intent = self.decider.command_in(utt.partial)
@@ -320,7 +335,7 @@ class VoiceFrontEnd:
         cfg = self.asr_config
         stable = cfg.command_stable_ms
         unchanged_ms = (frame.pos - utt.pos_partial) * 1000 + 1e-6
-        if stable > 0 and utt.silence_ms == 0 and not utt.resumed and unchanged_ms >= stable:
+        if stable > 0 and utt.silence_ms == 0 and not utt.resumed and unchanged_ms >= stable and _quiet(utt):
             return EndReason.COMMAND_STABLE
         need = cfg.command_end_silence_ms
         if need <= 0:
@@ -335,10 +350,13 @@ class VoiceFrontEnd:
         utt = self._utt
         assert utt is not None
         utt.while_speaking |= self.is_speaking()
+        level = frame.level_db
+        utt.recent_db.append(level)
         if is_speech:
             utt.t_last_speech, utt.pos_last_speech = frame.t, frame.pos
             utt.resumed |= utt.silence_ms >= _PAUSE_MS
             utt.silence_ms = 0.0
+            utt.peak_db = max(utt.peak_db, level)
         else:
             utt.silence_ms += self.vad_config.frame_ms
         partial = await asr.accept(frame.pcm, cleaned)

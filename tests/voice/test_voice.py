@@ -195,10 +195,8 @@ async def test_a_speaker_who_pauses_inside_a_command_is_not_cut_at_the_pause(
     assert cut[0].pos_final < end - 0.05 and cut[0].end_reason == "command_silence"
 
 
-async def test_a_command_in_babble_ends_when_its_partial_stops_changing(model_path: Path) -> None:
-    """Babble is speech to the VAD, so no silence rule ends the command: the grammar
-    partial staying one command sentence for ``command_stable_ms`` does (10 dB babble of
-    three talkers, 3 s of it after the command)."""
+def _in_babble(pcm: bytes, snr_db: float = 10.0) -> bytes:
+    """`pcm` under the babble of three other talkers, at `snr_db`."""
     talkers = [
         espeak(text, voice, 170)
         for text, voice in [
@@ -207,21 +205,40 @@ async def test_a_command_in_babble_ends_when_its_partial_stops_changing(model_pa
             ("there is a lot of traffic on the bridge this morning", "en-us+m3"),
         ]
     ]
+    speech = np.frombuffer(pcm, dtype="<i2").astype(np.float32) / 32768.0
+    return to_pcm16(mix(speech, babble(talkers, len(speech), np.random.default_rng(1)), snr_db))
+
+
+async def test_a_command_in_babble_ends_when_its_partial_stops_changing(model_path: Path) -> None:
+    """Babble is speech to the VAD, so no silence rule ends the command: the grammar
+    partial staying one command sentence for ``command_stable_ms`` does, once the audio is
+    the background's, well below the speaker's level (10 dB babble of three talkers, 3 s of
+    it after the command)."""
     for command, name in [("turn around", "rotate"), ("sing a song", "sing")]:
         speech = espeak(command, "en-us", 160)
         speech = speech[slice(*active_bounds(speech))]
         padded = np.concatenate([np.zeros(8000, np.float32), speech, np.zeros(48000, np.float32)])
         end = (8000 + len(speech)) / 16000
-        noise = babble(talkers, len(padded), np.random.default_rng(1))
-        pcm = to_pcm16(mix(padded, noise, 10.0))
+        pcm = _in_babble(float_to_pcm16(padded))
         heard, _ = await hear(pcm, model_path)
         first = heard[0]
         assert first.intent is not None and first.intent.command is not None and first.intent.command.name == name
         assert first.end_reason == "command_stable" and first.early_commit
-        assert 0 <= first.pos_final - end < 0.8, f"{command}: decided {(first.pos_final - end) * 1000:.0f} ms after"
+        assert 0 <= first.pos_final - end < 1.0, f"{command}: decided {(first.pos_final - end) * 1000:.0f} ms after"
         # Without the rule the VAD hears the babble to the end of the clip.
         late, _ = await hear(pcm, model_path, command_stable_ms=0)
         assert late[0].end_reason == "flush" and late[0].pos_final - end > 2.5
+
+
+async def test_a_speaker_who_pauses_in_babble_is_not_cut_by_the_stable_partial(model_path: Path) -> None:
+    """In babble the VAD hears no pause, and the partial stays "turn around" while
+    "again" is spoken after one: the rule waits until the audio is only the background."""
+    pcm, end = _paused("turn around", "again", "en-gb+m7", 150, pause_s=0.25)
+    heard, _ = await hear(_in_babble(pcm), model_path)
+    first = heard[0]
+    assert first.intent is not None and first.intent.command is not None and first.intent.command.name == "rotate"
+    assert first.pos_final >= end - 0.05, f"decided {(end - first.pos_final) * 1000:.0f} ms before the end"
+    assert first.grammar_text == "turn around again"
 
 
 async def test_a_negated_command_is_heard_as_its_own_chat_sentence(model_path: Path) -> None:

@@ -36,6 +36,13 @@ class AudioFrame:
     def duration(self) -> float:
         return len(self.pcm) / (SAMPLE_RATE * SAMPLE_WIDTH)
 
+    @property
+    def level_db(self) -> float:
+        """RMS level in dB below full scale (-120 for digital silence)."""
+        samples = np.frombuffer(self.pcm, dtype="<i2").astype(np.float64)
+        power = float(np.mean(samples * samples)) / 32768.0**2 if samples.size else 0.0
+        return 10.0 * float(np.log10(max(power, 1e-12)))
+
 
 @runtime_checkable
 class AudioSource(Protocol):
