@@ -511,9 +511,9 @@ class AsrConfig(Section):
     end in a tail: "please dance" may go on "for me"): the longer of the two applies."""
     command_stable_ms: Annotated[int, Field(ge=0, le=10_000)] = 600
     """When the grammar partial has been the same whole command sentence for this much
-    audio, end the utterance even if the VAD still hears sound: in steady noise it calls
-    the noise speech and the silence rules never come (docs/voice.md, "Endpointing");
-    0 turns it off."""
+    audio the VAD calls speech, and the newest audio is well below the speaker's level,
+    end the utterance: steady noise and babble are speech to the VAD, and the silence
+    rules never come (docs/voice.md, "Fourth round"); 0 turns it off."""
     backend: Literal["vosk", "wyoming"] = "vosk"
     """"vosk" (in-process) or "wyoming": a Wyoming speech-to-text service at `uri`
     (faster-whisper, or `babi serve asr` on a bigger machine)."""
