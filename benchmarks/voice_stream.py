@@ -19,7 +19,6 @@ import asyncio
 import bisect
 import json
 import sys
-import tomllib
 from collections import Counter
 from pathlib import Path
 from typing import Any
@@ -34,14 +33,14 @@ DEFAULT_SETTINGS = ["", "command_stable_ms = 0", "command_stable_ms = 0\ncontinu
 
 
 async def hear_stream(pcm: bytes, texts: list[str], starts: list[float], setting: str) -> dict[str, Any]:
-    from babi.config import VoiceConfig
+    from babi.config import parse_config
     from babi.intents import DEFAULT_COMMANDS, IntentMatcher
     from babi.voice.capture import PcmBufferSource
     from babi.voice.frontend import Heard
     from babi.voice.input import front_end
 
-    base = VoiceConfig()
-    asr = base.asr.model_validate({**base.asr.model_dump(), **tomllib.loads(setting)})
+    voice = parse_config(f"[voice.asr]\n{setting}\n", source="--asr").voice
+    asr = voice.asr
     matcher = IntentMatcher(DEFAULT_COMMANDS, language="en")
     heard: list[Heard] = []
 
@@ -49,7 +48,7 @@ async def hear_stream(pcm: bytes, texts: list[str], starts: list[float], setting
         heard.append(h)
 
     source = PcmBufferSource(pcm, realtime=False)
-    await front_end(source, base.model_copy(update={"asr": asr}), matcher, on_heard, lambda: False).run()
+    await front_end(source, voice, matcher, on_heard, lambda: False).run()
     expected = [matcher.match(t).command for t in texts]
     first: dict[int, str] = {}
     for h in heard:

@@ -98,6 +98,14 @@ class FrontEndStats:
         self.dropped[why] = self.dropped.get(why, 0) + 1
 
 
+_PAUSE_MS = 90
+"""Non-speech this long, then speech again, is a pause; shorter runs are the VAD flickering."""
+_QUIET_FRAMES = 10
+_QUIET_BELOW_PEAK_DB = 10.0
+"""The speaker has stopped when the newest `_QUIET_FRAMES` frames are all this far below the
+utterance's loudest: what is left is the background (babble, a fan), not their next word."""
+
+
 @dataclass(slots=True)
 class _Utterance:
     t_start: float
@@ -117,17 +125,9 @@ class _Utterance:
     """The newest frames' levels."""
     while_speaking: bool = False
 
-
-_PAUSE_MS = 90
-"""Non-speech this long, then speech again, is a pause; shorter runs are the VAD flickering."""
-_QUIET_FRAMES = 10
-_QUIET_BELOW_PEAK_DB = 10.0
-"""The speaker has stopped when the newest `_QUIET_FRAMES` frames are all this far below the
-utterance's loudest: what is left is the background (babble, a fan), not their next word."""
-
-
-def _quiet(utt: _Utterance) -> bool:
-    return max(utt.recent_db, default=-120.0) <= utt.peak_db - _QUIET_BELOW_PEAK_DB
+    @property
+    def speaker_quiet(self) -> bool:
+        return max(self.recent_db, default=-120.0) <= self.peak_db - _QUIET_BELOW_PEAK_DB
 
 
 HeardHandler = Callable[[Heard], Awaitable[None]]
@@ -335,7 +335,7 @@ class VoiceFrontEnd:
         cfg = self.asr_config
         stable = cfg.command_stable_ms
         unchanged_ms = (frame.pos - utt.pos_partial) * 1000 + 1e-6
-        if stable > 0 and utt.silence_ms == 0 and not utt.resumed and unchanged_ms >= stable and _quiet(utt):
+        if stable > 0 and utt.silence_ms == 0 and not utt.resumed and unchanged_ms >= stable and utt.speaker_quiet:
             return EndReason.COMMAND_STABLE
         need = cfg.command_end_silence_ms
         if need <= 0:
