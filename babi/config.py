@@ -497,10 +497,11 @@ class AsrConfig(Section):
     mode: Annotated[AsrMode, Field(strict=False)] = AsrMode.BOTH
     sample_rate: Literal[16000] = 16000
     """Sources resample to it."""
-    renew_after_s: Annotated[float, Field(ge=0, le=86_400, allow_inf_nan=False)] = 0.5
+    renew_after_s: Annotated[float, Field(ge=0, le=86_400, allow_inf_nan=False)] = 10.0
     """Replace each KaldiRecognizer with a fresh one, between utterances, once it has
-    decoded this much audio (what keeps RSS near the loaded figure; see docs/voice.md);
-    0 never (vosk then renews after about 10 minutes itself)."""
+    decoded this much audio: its decoding graph cache grows (RSS), and a fresh one
+    expands it again (CPU); every utterance (0.5) cost two thirds of the CPU, never (0)
+    190 MB more (docs/voice.md, "Memory"; vosk then renews after about 10 minutes)."""
     command_end_silence_ms: Annotated[int, Field(ge=0, le=10_000)] = 150
     """When the grammar partial is a whole command sentence, end the utterance after this
     much silence (as the VAD counts it: about 90 ms after the true end of speech)
@@ -514,6 +515,10 @@ class AsrConfig(Section):
     audio the VAD calls speech, and the newest audio is well below the speaker's level,
     end the utterance: steady noise and babble are speech to the VAD, and the silence
     rules never come (docs/voice.md, "Fourth round"); 0 turns it off."""
+    max_active: Annotated[int | None, Field(ge=200, le=100_000)] = None
+    """The most decoder states kept per frame (Kaldi's ``--max-active``), for every
+    recognizer of the model; None: the model's own (3000 for the small English model).
+    Lower costs less CPU and may hear less (docs/voice.md, "CPU")."""
     backend: Literal["vosk", "wyoming"] = "vosk"
     """"vosk" (in-process) or "wyoming": a Wyoming speech-to-text service at `uri`
     (faster-whisper, or `babi serve asr` on a bigger machine)."""

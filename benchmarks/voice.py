@@ -75,6 +75,9 @@ class Outcome:
     utterances: int = 0
     decision_latency_s: float | None = None
     first_code_latency_s: float | None = None
+    audio_s: float | None = None
+    cpu_s: float | None = None
+    """Unpaced: the worker process's CPU time while it heard the clip (all its threads)."""
 
     @property
     def correct(self) -> bool:
@@ -110,8 +113,21 @@ DECISION_KNOBS = (
 )
 """The `[voice.decision]` settings the command line can override."""
 
-ASR_KNOBS = ("command_end_silence_ms", "continued_end_silence_ms", "command_stable_ms")
-"""The `[voice.asr]` endpointing settings the command line can override."""
+ASR_KNOBS = ("command_end_silence_ms", "continued_end_silence_ms", "command_stable_ms", "max_active", "renew_after_s")
+"""The `[voice.asr]` settings the command line can override: endpointing, the decoder's
+search, how often recognizers are renewed."""
+
+
+def _toml_lines(args: argparse.Namespace, names: Iterable[str]) -> str:
+    """The settings of `names` given on the command line, as TOML lines."""
+    values = {k: getattr(args, k) for k in names if getattr(args, k) is not None}
+    return "".join(f"{k} = {str(v).lower() if isinstance(v, bool) else v}\n" for k, v in values.items())
+
+
+def _flag(text: str) -> bool:
+    if text not in ("0", "1"):
+        raise argparse.ArgumentTypeError(f"0 or 1, got {text!r}")
+    return text == "1"
 
 
 def _voice_config(args: argparse.Namespace, *, grammar_only: bool) -> Any:
@@ -168,8 +184,14 @@ async def _hear_fast(items: list[Item], config: Any, matcher: Any) -> list[Outco
     recognizer = Recognizer(
         config.asr, probe.grammar, alternatives=config.decision.alternatives, cleaned_grammar=probe.cleaned_grammar
     )
+    outcomes = []
     async with recognizer:
-        return [await _hear_one(item, config, matcher, paced=False, recognizer=recognizer) for item in items]
+        for item in items:
+            cpu0 = time.process_time()
+            out = await _hear_one(item, config, matcher, paced=False, recognizer=recognizer)
+            out.cpu_s, out.audio_s = time.process_time() - cpu0, item.duration
+            outcomes.append(out)
+    return outcomes
 
 
 async def _hear_one(item: Item, config: Any, matcher: Any, *, paced: bool, recognizer: Any = None) -> Outcome:
@@ -281,22 +303,8 @@ async def run_paced(
         )
         assert emulator.stdout is not None
         pty = emulator.stdout.readline().strip().removeprefix("pty: ")
-        knobs = ""
-        if args.tolerance_moving is not None:
-            knobs += f"tolerance_moving = {args.tolerance_moving}\n"
-        if args.tolerance_still is not None:
-            knobs += f"tolerance_still = {args.tolerance_still}\n"
-        if args.sink_words is not None:
-            knobs += f"sink_words = {args.sink_words}\n"
-        if args.command_weight is not None:
-            knobs += f"command_weight = {args.command_weight}\n"
-        if args.free_agreement is not None:
-            knobs += f"free_agreement = {args.free_agreement}\n"
-        if args.cleaned_grammar is not None:
-            knobs += f"cleaned_grammar = {'true' if args.cleaned_grammar else 'false'}\n"
-        if args.negation_sentences is not None:
-            knobs += f"negation_sentences = {'true' if args.negation_sentences else 'false'}\n"
-        asr = "".join(f"{k} = {getattr(args, k)}\n" for k in ASR_KNOBS if getattr(args, k) is not None)
+        knobs = _toml_lines(args, DECISION_KNOBS)
+        asr = _toml_lines(args, ASR_KNOBS)
         ns = f"noise_suppression = {args.noise_suppression}\n" if args.noise_suppression is not None else ""
         config = parse_config(
             f'[transport]\nkind = "serial"\n[transport.serial]\nport = "{pty}"\n'
@@ -524,7 +532,10 @@ def summarize(outcomes: list[Outcome]) -> dict[str, Any]:
     cmds = [o for o in outcomes if o.kind == "command"]
     chat = [o for o in outcomes if o.kind == "chat"]
     wrong = [o for o in outcomes if o.wrong_motion]
+    timed = [(o.cpu_s, o.audio_s) for o in outcomes if o.cpu_s is not None and o.audio_s]
+    cpu = {"cpu_per_audio_s_unpaced": round(sum(c for c, _ in timed) / sum(a for _, a in timed), 4)} if timed else {}
     return {
+        **cpu,
         "clips": len(outcomes),
         "commands": len(cmds),
         "chat": len(chat),
@@ -649,8 +660,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sink-words", type=int)
     parser.add_argument("--command-weight", type=int)
     parser.add_argument("--free-agreement", type=float)
-    parser.add_argument("--cleaned-grammar", type=int, choices=[0, 1])
-    parser.add_argument("--negation-sentences", type=int, choices=[0, 1])
+    parser.add_argument("--cleaned-grammar", type=_flag, metavar="{0,1}")
+    parser.add_argument("--negation-sentences", type=_flag, metavar="{0,1}")
     parser.add_argument(
         "--grammar-only",
         action="store_true",
@@ -660,6 +671,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--command-end-silence-ms", type=int)
     parser.add_argument("--continued-end-silence-ms", type=int)
     parser.add_argument("--command-stable-ms", type=int)
+    parser.add_argument("--max-active", type=int, help="the decoder's --max-active (the model's own: 3000)")
+    parser.add_argument("--renew-after-s", type=float, help="fresh recognizers after this much audio")
     args = parser.parse_args(argv)
     if args.rss_child:
         print(json.dumps(asyncio.run(_rss_child(Path(args.rss_child)))))

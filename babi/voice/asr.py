@@ -15,6 +15,8 @@ phrase, else the free text (so "can I chat with you", which the grammar hears as
 from __future__ import annotations
 
 import asyncio
+import ctypes
+import functools
 import hashlib
 import json
 import logging
@@ -126,7 +128,7 @@ def command_in(text: str | None, phrases: tuple[str, ...]) -> str | None:
     return text if text and text in phrases else None
 
 
-_models: dict[Path, Any] = {}
+_models: dict[tuple[Path, int | None], Any] = {}
 _models_lock = threading.Lock()
 
 
@@ -143,7 +145,7 @@ _VIEW_OPTIONS = {
 """What the view adds to the model's config files (Kaldi takes the last value given)."""
 
 
-def decoding_dir(path: Path) -> Path:
+def decoding_dir(path: Path, max_active: int | None = None) -> Path:
     """A view of the model at `path` that decodes the same audio the same way every time,
     one utterance as the VAD cut it.
 
@@ -163,6 +165,10 @@ def decoding_dir(path: Path) -> Path:
     the empty tail and its score, so a command reading had no rival). The VAD and the
     front end decide where an utterance ends.
 
+    `max_active` caps the decoder's active states (Kaldi's ``--max-active``; the small
+    English model says 3000): vosk 0.3.45 reads the search limits from the model's
+    config only, so they are the view's too, and every recognizer of the model has them.
+
     The view is symlinks to the model with the two config files rewritten, in the user
     cache dir.
     """
@@ -173,9 +179,12 @@ def decoding_dir(path: Path) -> Path:
     texts = {name: (conf / name).read_text() if (conf / name).is_file() else None for name in _VIEW_OPTIONS}
     if texts["mfcc.conf"] is None:
         return path
+    options = dict(_VIEW_OPTIONS)
+    if max_active is not None:
+        options["model.conf"] = (*options["model.conf"], f"--max-active={max_active}")
     rewritten = {
-        name: (text or "").rstrip("\n") + "\n" + "".join(f"{o}\n" for o in options)
-        for name, options in _VIEW_OPTIONS.items()
+        name: (text or "").rstrip("\n") + "\n" + "".join(f"{o}\n" for o in added)
+        for name, added in options.items()
         if (text := texts[name]) is not None or name == "model.conf"
     }
     digest = hashlib.sha256("\n".join([str(path), *rewritten.values()]).encode()).hexdigest()[:12]
@@ -201,22 +210,22 @@ def decoding_dir(path: Path) -> Path:
     return view
 
 
-def load_model(path: Path) -> Any:
-    """The vosk Model at `path` (through `decoding_dir`), loaded once per process; it is
-    read-only once built, so recognizers in several threads share it safely."""
+def load_model(path: Path, max_active: int | None = None) -> Any:
+    """The vosk Model at `path` (through `decoding_dir`), loaded once per process and
+    setting; it is read-only once built, so recognizers in several threads share it."""
     import vosk
 
-    key = path.resolve()
+    key = (path.resolve(), max_active)
     with _models_lock:
         model = _models.get(key)
         if model is None:
             vosk.SetLogLevel(-1)
             try:
-                model = vosk.Model(str(decoding_dir(key)))
+                model = vosk.Model(str(decoding_dir(key[0], max_active)))
             except ModelError:
                 raise
             except Exception as exc:
-                raise ModelError(f"vosk cannot load the model at {key}: {exc}") from exc
+                raise ModelError(f"vosk cannot load the model at {key[0]}: {exc}") from exc
             _models[key] = model
         return model
 
@@ -285,6 +294,7 @@ class _Stream:
 
     def renew(self) -> None:
         self.rec = None
+        _trim_heap()
         self.rec = self._make()
         self.audio_s = 0.0
         self.renewals += 1
@@ -311,8 +321,31 @@ class _Stream:
         return [Alternative(" ".join(" ".join([*head, a.text]).split()), a.score) for a in alternatives]
 
     def reset(self) -> None:
-        self.rec.Reset()
+        """Drop the utterance. Through `FinalResult`, not vosk's `Reset`: Reset keeps the
+        feature pipeline, whose i-vector has then adapted to the dropped audio, and the
+        next utterance decodes otherwise than it would alone (15 of 15 white-noise clips
+        after a dropped second of noise, docs/voice.md, "One clip, one result");
+        FinalResult starts the next one fresh, as after any utterance heard."""
+        self.rec.FinalResult()
         self.segments.clear()
+
+
+@functools.cache
+def _malloc_trim() -> Callable[[int], int] | None:
+    try:
+        trim: Callable[[int], int] = ctypes.CDLL(None).malloc_trim
+    except (AttributeError, OSError):
+        return None
+    return trim
+
+
+def _trim_heap() -> None:
+    """Give the dropped recognizer's graph cache back to the system: glibc keeps freed
+    memory in its arenas, and the next recognizer's cache lands elsewhere (renewing every
+    10 s of audio: 33 MB less RSS with it, docs/voice.md, "Memory"). No-op off glibc."""
+    trim = _malloc_trim()
+    if trim is not None:
+        trim(0)
 
 
 @dataclass(slots=True)
@@ -387,7 +420,7 @@ class Recognizer:
     def _build(self, path: Path) -> None:
         import vosk
 
-        model = load_model(path)
+        model = load_model(path, self.config.max_active)
         rate = float(self.config.sample_rate)
         if self.config.mode is not AsrMode.FREE:
             grammar = json.dumps([*self.phrases, UNK])

@@ -204,6 +204,7 @@ class VoiceFrontEnd:
             "command_end_silence_ms": self.asr_config.command_end_silence_ms,
             "continued_end_silence_ms": self.asr_config.continued_end_silence_ms,
             "command_stable_ms": self.asr_config.command_stable_ms,
+            "max_active": self.asr_config.max_active,
             "language": self.matcher.language,
         }
 

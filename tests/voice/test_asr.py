@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from babi.errors import ConfigError, ModelError
-from babi.voice.asr import AsrConfig, AsrMode, Recognizer, load_model
+from babi.voice.asr import AsrConfig, AsrMode, Recognizer, decoding_dir, load_model
 
 from .support import clip, contains_command, needs_espeak, word_overlap
 
@@ -171,3 +171,61 @@ async def test_the_cleaned_grammar_hears_the_cleaned_audio_beside_the_raw(model_
             await rec.accept(pcm[i : i + 960], cleaner.process(pcm[i : i + 960]))
         alone, none = await rec.finish_grammars()
         assert none == [] and alone[0].text == "open"
+
+
+def test_max_active_is_written_into_a_view_of_its_own(model_path: Path) -> None:
+    default, capped = decoding_dir(model_path), decoding_dir(model_path, 1000)
+    assert default != capped
+    assert (capped / "conf" / "model.conf").read_text().splitlines()[-1] == "--max-active=1000"
+    assert "--max-active=1000" not in (default / "conf" / "model.conf").read_text()
+    assert load_model(model_path, 1000) is load_model(model_path, 1000) is not load_model(model_path)
+    with pytest.raises(ConfigError, match="voice.asr.max_active: must be >= 200"):
+        AsrConfig(max_active=50)
+
+
+async def test_the_free_decoder_searches_as_wide_as_max_active_lets_it(model_path: Path) -> None:
+    """The setting reaches Kaldi: a search cut to the model's min-active hears three long
+    sentences otherwise than the model's own 3000 states do."""
+    sentences = [
+        "the weather was nice all week and we went to the market",
+        "my brother said he would call me after dinner tonight",
+        "there is a lot of traffic on the bridge this morning",
+    ]
+    pcm = b"".join(clip(s, "en-gb", 170).pcm for s in sentences)
+    texts = []
+    for max_active in (None, 200):
+        async with Recognizer(AsrConfig(model_path=model_path, mode="free", max_active=max_active), []) as rec:
+            texts.append((await recognize(rec, pcm))[1])
+    assert word_overlap(" ".join(sentences), texts[0]) >= 0.6, texts
+    assert texts[0] != texts[1], texts
+
+
+@pytest.mark.parametrize("mode", ["both", "grammar"])
+async def test_a_dropped_utterance_leaves_nothing_behind(model_path: Path, mode: str) -> None:
+    """What the VAD drops (`reset`) must not adapt the features the next utterance is
+    decoded with: vosk's own Reset kept the i-vector it had estimated on the dropped
+    noise. Never renewed here, so only the reset can make the two equal."""
+    import numpy as np
+
+    noise = (np.random.default_rng(0).normal(0, 3000, 16000)).astype("<i2").tobytes()
+    pcm = clip("could you fold up", "en-us", 175, 10.0, seed=2).pcm
+    config = AsrConfig(model_path=model_path, mode=mode, renew_after_s=0)
+
+    async def readings(rec: Recognizer) -> tuple[list[tuple[str, float]], str | None]:
+        await rec.begin()
+        for i in range(0, len(pcm) - 959, 960):
+            await rec.accept(pcm[i : i + 960])
+        grammar = await rec.finish_grammar()
+        return [(a.text, a.score) for a in grammar], await rec.finish_free()
+
+    async with Recognizer(config, list(PHRASES), alternatives=5) as rec:
+        alone = await readings(rec)
+    async with Recognizer(config, list(PHRASES), alternatives=5) as rec:
+        await rec.begin()
+        for i in range(0, len(noise), 960):
+            await rec.accept(noise[i : i + 960])
+        await rec.reset()
+        after_noise = await readings(rec)
+        again = await readings(rec)
+        assert rec.renewals == 0
+    assert after_noise == alone == again
