@@ -500,8 +500,8 @@ class AsrConfig(Section):
     renew_after_s: Annotated[float, Field(ge=0, le=86_400, allow_inf_nan=False)] = 10.0
     """Replace each KaldiRecognizer with a fresh one, between utterances, once it has
     decoded this much audio: its decoding graph cache grows (RSS), and a fresh one
-    expands it again (CPU); every utterance (0.5) cost two thirds of the CPU, never (0)
-    190 MB more (docs/voice.md, "Memory"; vosk then renews after about 10 minutes)."""
+    expands it again (CPU): at every utterance (0.5) half the CPU; never (0) 94 MB more than 10
+    at the median (docs/voice.md, "Memory"; vosk then renews after about 10 minutes)."""
     command_end_silence_ms: Annotated[int, Field(ge=0, le=10_000)] = 150
     """When the grammar partial is a whole command sentence, end the utterance after this
     much silence (as the VAD counts it: about 90 ms after the true end of speech)
