@@ -518,7 +518,7 @@ class AsrConfig(Section):
     max_active: Annotated[int | None, Field(ge=200, le=100_000)] = None
     """The most decoder states kept per frame (Kaldi's ``--max-active``), for every
     recognizer of the model; None: the model's own (3000 for the small English model).
-    Lower costs less CPU and may hear less (docs/voice.md, "CPU")."""
+    Lower costs less CPU and may hear less (docs/voice.md, "Fifth round")."""
     backend: Literal["vosk", "wyoming"] = "vosk"
     """"vosk" (in-process) or "wyoming": a Wyoming speech-to-text service at `uri`
     (faster-whisper, or `babi serve asr` on a bigger machine)."""

@@ -323,7 +323,7 @@ class _Stream:
     def reset(self) -> None:
         """Drop the utterance. Through `FinalResult`, not vosk's `Reset`: Reset keeps the
         feature pipeline, whose i-vector has then adapted to the dropped audio, and the
-        next utterance decodes otherwise than it would alone (15 of 15 white-noise clips
+        next utterance decodes otherwise than it would alone (an ad hoc check: 15 of 15 white-noise clips
         after a dropped second of noise, docs/voice.md, "One clip, one result");
         FinalResult starts the next one fresh, as after any utterance heard."""
         self.rec.FinalResult()
