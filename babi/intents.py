@@ -225,11 +225,14 @@ class Fillers:
 DEFAULT_FILLERS: dict[str, Fillers] = {
     "en": Fillers(
         before=(
-            # "BaBi" as the small model's vocabulary can spell what people say for it.
+            # "BaBi" as the small model's vocabulary can spell what people say for it:
+            # "bah-bee", "bay-bee", "bar-bee", and "bab-eye" ("bob i", as espeak-ng reads
+            # the name; docs/voice.md, Sixth round).
             "babi",
             "bobby",
             "baby",
             "barbie",
+            "bob i",
             "hey babi",
             "hey bobby",
             "okay babi",
@@ -250,7 +253,20 @@ DEFAULT_FILLERS: dict[str, Fillers] = {
             "i want you to",
             "go ahead and",
         ),
-        after=("please", "for me", "now", "again", "babi", "bobby", "baby", "right now", "okay", "thanks", "thank you"),
+        after=(
+            "please",
+            "for me",
+            "now",
+            "again",
+            "babi",
+            "bobby",
+            "baby",
+            "bob i",
+            "right now",
+            "okay",
+            "thanks",
+            "thank you",
+        ),
         negations=("don't", "do not", "please don't", "never", "i don't want you to"),
     ),
     "zh": Fillers(

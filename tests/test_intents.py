@@ -144,6 +144,8 @@ def test_command_words_inside_sentences_are_chat(text):
         ("okay babi stop", "stop"),
         ("come on", "come_on"),
         ("please please dance", "dance"),
+        ("bob i, open", "open"),
+        ("come here bob i", "come_on"),
     ],
 )
 def test_fillers_around_a_phrase_keep_it_a_command(text, command):
