@@ -366,9 +366,23 @@ async def run_paced(
     return outcomes, figures
 
 
+IDLE_SETTLE_S = 5.0
+"""Seconds of an idle listen left out of its steady figure: building the recognizers and
+the VAD's first look at the room, which a running daemon pays once, not every second."""
+
+
+async def _sample_cpu(into: list[tuple[float, float]], every_s: float = 0.5) -> None:
+    """(wall, process CPU) pairs into `into` until cancelled."""
+    while True:
+        into.append((time.perf_counter(), time.process_time()))
+        await asyncio.sleep(every_s)
+
+
 async def _idle(config: Any, daemon: Any, tmp: Path, seconds: float) -> dict[str, Any]:
     """CPU of the whole process per second of paced silence (a muted microphone) and of
-    room noise at -55 dBFS, through the same daemon path."""
+    room noise at -55 dBFS, through the same daemon path: the steady share after the first
+    `IDLE_SETTLE_S` seconds (what a daemon left listening costs), and the whole listen with
+    its start beside it."""
     from babi.voice.input import listen_file
 
     out: dict[str, Any] = {}
@@ -380,18 +394,30 @@ async def _idle(config: Any, daemon: Any, tmp: Path, seconds: float) -> dict[str
     ):
         wav = tmp / f"{label}.wav"
         _write_wav(wav, pcm)
+        samples: list[tuple[float, float]] = []
+        sampler = asyncio.create_task(_sample_cpu(samples))
         cpu0, wall0 = time.process_time(), time.perf_counter()
-        records, _dropped = await listen_file(
-            wav,
-            config.voice,
-            daemon.intents,
-            daemon.bus,
-            commands=daemon.intents.matcher,
-            realtime=True,
-            is_speaking=lambda: False,
-        )
-        wall = time.perf_counter() - wall0
-        out[label] = {"cpu_share_of_a_core": round((time.process_time() - cpu0) / wall, 4), "utterances": len(records)}
+        try:
+            records, dropped = await listen_file(
+                wav,
+                config.voice,
+                daemon.intents,
+                daemon.bus,
+                commands=daemon.intents.matcher,
+                realtime=True,
+                is_speaking=lambda: False,
+            )
+        finally:
+            sampler.cancel()
+        cpu1, wall1 = time.process_time(), time.perf_counter()
+        settled = [(w, c) for w, c in samples if w - wall0 >= IDLE_SETTLE_S]
+        steady = (cpu1 - settled[0][1]) / (wall1 - settled[0][0]) if settled and wall1 > settled[0][0] else None
+        out[label] = {
+            "cpu_share_of_a_core": None if steady is None else round(steady, 4),
+            "cpu_share_with_start": round((cpu1 - cpu0) / (wall1 - wall0), 4),
+            "utterances": len(records),
+            "dropped": dropped,
+        }
     return out
 
 
@@ -645,7 +671,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--paced-per-cell", type=int, default=2, help="paced clips per command and condition (0: all)")
     parser.add_argument("--determinism", type=int, default=6, help="clips for the determinism check (0: skip)")
-    parser.add_argument("--idle-seconds", type=float, default=20.0)
+    parser.add_argument("--idle-seconds", type=float, default=30.0)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--records", help="write per-clip outcomes (JSON lines) here")
@@ -706,6 +732,7 @@ def main(argv: list[str] | None = None) -> int:
             "clips": ps["clips"],
             "command_accuracy": ps["command_accuracy"],
             "wrong_motions": ps["wrong_motions"],
+            "wrong_motion_examples": ps["wrong_motion_examples"],
             "by_condition": {
                 c: {"accuracy": r["command_accuracy"], "first_code": r["first_code"]}
                 for c, r in ps["by_condition"].items()
