@@ -363,6 +363,20 @@ TUNE_EXTRA_COMMANDS: dict[str, list[str]] = {
     "look": ["take a look now"],
     "back_off": ["go back now"],
 }
+# Added in the sixth round (tuning only): the name after a call ("hi babi ..."), which the
+# first plan has only in chat, planned after everything so every earlier clip stays.
+TUNE_CALL_COMMANDS: dict[str, list[str]] = {
+    "open": ["hi babi open"],
+    "close": ["ok babi close up"],
+    "come_on": ["hey babi come here"],
+    "dance": ["okay babi dance"],
+    "sing": ["hi babi sing a song"],
+    "rotate": ["hey babi turn around"],
+    "stop": ["ok babi stop it"],
+    "nod": ["okay babi nod"],
+    "look": ["hi babi look around"],
+    "back_off": ["hey babi go back"],
+}
 # Speakers who pause between words (espeak's word gap): where a command sentence heard so
 # far ("open up") may still go on ("... now"). Third round, "Endpointing".
 TUNE_PAUSING_VOICES = [
@@ -452,6 +466,10 @@ def _plan(split: str) -> list[tuple[str, str, str | None, Voice]]:
             for text in sentences:
                 if len(text.split()) > 1:
                     plan.append(("command", text, name, extra.choice(TUNE_PAUSING_VOICES)))
+        calls = random.Random(f"babi-corpus-tune-calls-{VERSION}")
+        for name, sentences in TUNE_CALL_COMMANDS.items():
+            for text in sentences:
+                plan += [("command", text, name, v) for v in calls.sample(voices + TUNE_EXTRA_VOICES, 3)]
     return plan
 
 
@@ -554,9 +572,9 @@ def items(split: str, *, progress: bool = True, humans: bool | None = None) -> l
 
 
 def added(item_key: str) -> bool:
-    """Whether a tuning clip (by key) was added in the third round."""
+    """Whether a tuning clip (by key) was added after the first plan (third and sixth rounds)."""
     _, text, voice, _ = item_key.split("|")
-    extra_commands = {t for ts in TUNE_EXTRA_COMMANDS.values() for t in ts}
+    extra_commands = {t for ts in [*TUNE_EXTRA_COMMANDS.values(), *TUNE_CALL_COMMANDS.values()] for t in ts}
     extra_voices = {v.label for v in TUNE_EXTRA_VOICES + TUNE_PAUSING_VOICES}
     return voice in extra_voices or text in TUNE_EXTRA_CHAT or text in extra_commands
 
@@ -584,7 +602,11 @@ def check_disjoint() -> None:
     """The splits share no sentence, voice or babble text (run by the tests)."""
     for a, b, what in (
         (
-            {t for ts in [*TUNE_COMMANDS.values(), *TUNE_EXTRA_COMMANDS.values()] for t in ts},
+            {
+                t
+                for ts in [*TUNE_COMMANDS.values(), *TUNE_EXTRA_COMMANDS.values(), *TUNE_CALL_COMMANDS.values()]
+                for t in ts
+            },
             {t for ts in TEST_COMMANDS.values() for t in ts},
             "command",
         ),
