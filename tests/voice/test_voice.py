@@ -257,17 +257,18 @@ async def test_a_negated_command_is_heard_as_its_own_chat_sentence(model_path: P
 
 async def test_the_name_read_bab_eye_still_calls_the_robot(model_path: Path) -> None:
     """espeak-ng reads "babi" as /b'abaI/ ("bab-eye"), which the small model hears as
-    "mom i" or "my" unless the grammar has a name that sounds so ("bob i")."""
-    names = {"open": "open", "dance": "dance", "stop": "stop"}
-    for phrase, voice, rate, snr_db in [
-        ("open", "en-gb", 160, None),
-        ("dance", "en-gb-x-rp+m2", 170, None),
-        ("stop", "en-gb+f3", 160, 20.0),
+    "mom i" or "my" unless the grammar has a name that sounds so ("bob i"), after a call
+    too ("hi babi stop" was "hi mom i stop" with the name alone)."""
+    for text, heard_as, command, voice, rate, snr_db in [
+        ("babi open", "bob i open", "open", "en-gb", 160, None),
+        ("babi dance", "bob i dance", "dance", "en-gb-x-rp+m2", 170, None),
+        ("babi stop", "bob i stop", "stop", "en-gb+f3", 160, 20.0),
+        ("hi babi stop", "hi bob i stop", "stop", "en-gb+f3", 160, None),
     ]:
-        heard, front = await hear(clip(f"babi {phrase}", voice, rate, snr_db).pcm, model_path)
-        assert f"bob i {phrase}" in front.grammar
+        heard, front = await hear(clip(text, voice, rate, snr_db).pcm, model_path)
+        assert heard_as in front.grammar
         commands = [h.intent.command.name for h in heard if h.intent is not None and h.intent.is_command]
-        assert commands == [names[phrase]], (phrase, voice, [h.text for h in heard])
+        assert commands == [command], (text, voice, [h.text for h in heard])
 
 
 async def test_chat_does_not_end_early_on_the_shorter_silence(model_path: Path) -> None:
