@@ -290,7 +290,6 @@ async def run_paced(
 
     from babi.config import parse_config
     from babi.daemon import Daemon
-    from babi.voice.input import listen_file
 
     outcomes: list[Outcome] = []
     figures: dict[str, Any] = {}
@@ -327,15 +326,7 @@ async def run_paced(
             wav = Path(tmp) / "clip.wav"
             for item in items:
                 _write_wav(wav, item.pcm)
-                records, _dropped = await listen_file(
-                    wav,
-                    config.voice,
-                    daemon.intents,
-                    daemon.bus,
-                    commands=daemon.intents.matcher,
-                    realtime=True,
-                    is_speaking=lambda: False,
-                )
+                records, _dropped = await _daemon_listen(daemon, config, wav)
                 audio_s += item.duration
                 out = _outcome(item)
                 out.utterances = len(records)
@@ -371,6 +362,21 @@ IDLE_SETTLE_S = 5.0
 the VAD's first look at the room, which a running daemon pays once, not every second."""
 
 
+async def _daemon_listen(daemon: Any, config: Any, wav: Path) -> tuple[list[dict[str, Any]], dict[str, int]]:
+    """`wav` heard in real time through the running daemon's voice path, as `babi listen` sends it."""
+    from babi.voice.input import listen_file
+
+    return await listen_file(
+        wav,
+        config.voice,
+        daemon.intents,
+        daemon.bus,
+        commands=daemon.intents.matcher,
+        realtime=True,
+        is_speaking=lambda: False,
+    )
+
+
 async def _sample_cpu(into: list[tuple[float, float]], every_s: float = 0.5) -> None:
     """(wall, process CPU) pairs into `into` until cancelled."""
     while True:
@@ -383,7 +389,6 @@ async def _idle(config: Any, daemon: Any, tmp: Path, seconds: float) -> dict[str
     room noise at -55 dBFS, through the same daemon path: the steady share after the first
     `IDLE_SETTLE_S` seconds (what a daemon left listening costs), and the whole listen with
     its start beside it."""
-    from babi.voice.input import listen_file
 
     out: dict[str, Any] = {}
     rng = np.random.default_rng(7)
@@ -398,15 +403,7 @@ async def _idle(config: Any, daemon: Any, tmp: Path, seconds: float) -> dict[str
         sampler = asyncio.create_task(_sample_cpu(samples))
         cpu0, wall0 = time.process_time(), time.perf_counter()
         try:
-            records, dropped = await listen_file(
-                wav,
-                config.voice,
-                daemon.intents,
-                daemon.bus,
-                commands=daemon.intents.matcher,
-                realtime=True,
-                is_speaking=lambda: False,
-            )
+            records, dropped = await _daemon_listen(daemon, config, wav)
         finally:
             sampler.cancel()
         cpu1, wall1 = time.process_time(), time.perf_counter()
