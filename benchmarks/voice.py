@@ -664,7 +664,7 @@ def main(argv: list[str] | None = None) -> int:
         nargs="?",
         const="all",
         choices=["all", "pausing"],
-        help="only the tuning clips added in the third round (or only its voices that pause between words)",
+        help="only the tuning clips added after the first plan (third and sixth rounds; or only the voices that pause between words)",
     )
     parser.add_argument("--paced-per-cell", type=int, default=2, help="paced clips per command and condition (0: all)")
     parser.add_argument("--determinism", type=int, default=6, help="clips for the determinism check (0: skip)")
