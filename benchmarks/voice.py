@@ -35,7 +35,6 @@ import functools
 import json
 import os
 import random
-import resource
 import sys
 import tempfile
 import time
@@ -52,6 +51,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks import voice_corpus
+from benchmarks.rss import rss_mb
 from benchmarks.voice_corpus import Item
 
 MOVING_EXEMPT = {"stop"}
@@ -92,14 +92,6 @@ class Outcome:
     @property
     def false_stop(self) -> bool:
         return self.got == "stop" and self.expected != "stop"
-
-
-def rss_mb() -> float:
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 DECISION_KNOBS = (
@@ -377,11 +369,10 @@ async def _daemon_listen(daemon: Any, config: Any, wav: Path) -> tuple[list[dict
     )
 
 
-async def _sample_cpu(into: list[tuple[float, float]], every_s: float = 0.5) -> None:
-    """(wall, process CPU) pairs into `into` until cancelled."""
-    while True:
-        into.append((time.perf_counter(), time.process_time()))
-        await asyncio.sleep(every_s)
+async def _clocks_after(seconds: float) -> tuple[float, float]:
+    """(wall, process CPU) once `seconds` have passed."""
+    await asyncio.sleep(seconds)
+    return time.perf_counter(), time.process_time()
 
 
 async def _idle(config: Any, daemon: Any, tmp: Path, seconds: float) -> dict[str, Any]:
@@ -399,16 +390,17 @@ async def _idle(config: Any, daemon: Any, tmp: Path, seconds: float) -> dict[str
     ):
         wav = tmp / f"{label}.wav"
         _write_wav(wav, pcm)
-        samples: list[tuple[float, float]] = []
-        sampler = asyncio.create_task(_sample_cpu(samples))
+        settled = asyncio.create_task(_clocks_after(IDLE_SETTLE_S))
         cpu0, wall0 = time.process_time(), time.perf_counter()
         try:
             records, dropped = await _daemon_listen(daemon, config, wav)
         finally:
-            sampler.cancel()
+            settled.cancel()
         cpu1, wall1 = time.process_time(), time.perf_counter()
-        settled = [(w, c) for w, c in samples if w - wall0 >= IDLE_SETTLE_S]
-        steady = (cpu1 - settled[0][1]) / (wall1 - settled[0][0]) if settled and wall1 > settled[0][0] else None
+        steady = None
+        if settled.done() and not settled.cancelled():
+            wall_s, cpu_s = settled.result()
+            steady = (cpu1 - cpu_s) / (wall1 - wall_s)
         out[label] = {
             "cpu_share_of_a_core": None if steady is None else round(steady, 4),
             "cpu_share_with_start": round((cpu1 - cpu0) / (wall1 - wall0), 4),

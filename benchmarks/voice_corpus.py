@@ -377,6 +377,14 @@ TUNE_CALL_COMMANDS: dict[str, list[str]] = {
     "look": ["hi babi look around"],
     "back_off": ["hey babi go back"],
 }
+ADDED_TUNE_COMMANDS = (TUNE_EXTRA_COMMANDS, TUNE_CALL_COMMANDS)
+"""The command sentences added to the tuning split after its first plan."""
+
+
+def _sentences(*tables: dict[str, list[str]]) -> set[str]:
+    return {t for table in tables for ts in table.values() for t in ts}
+
+
 # Speakers who pause between words (espeak's word gap): where a command sentence heard so
 # far ("open up") may still go on ("... now"). Third round, "Endpointing".
 TUNE_PAUSING_VOICES = [
@@ -574,7 +582,7 @@ def items(split: str, *, progress: bool = True, humans: bool | None = None) -> l
 def added(item_key: str) -> bool:
     """Whether a tuning clip (by key) was added after the first plan (third and sixth rounds)."""
     _, text, voice, _ = item_key.split("|")
-    extra_commands = {t for ts in [*TUNE_EXTRA_COMMANDS.values(), *TUNE_CALL_COMMANDS.values()] for t in ts}
+    extra_commands = _sentences(*ADDED_TUNE_COMMANDS)
     extra_voices = {v.label for v in TUNE_EXTRA_VOICES + TUNE_PAUSING_VOICES}
     return voice in extra_voices or text in TUNE_EXTRA_CHAT or text in extra_commands
 
@@ -602,12 +610,8 @@ def check_disjoint() -> None:
     """The splits share no sentence, voice or babble text (run by the tests)."""
     for a, b, what in (
         (
-            {
-                t
-                for ts in [*TUNE_COMMANDS.values(), *TUNE_EXTRA_COMMANDS.values(), *TUNE_CALL_COMMANDS.values()]
-                for t in ts
-            },
-            {t for ts in TEST_COMMANDS.values() for t in ts},
+            _sentences(TUNE_COMMANDS, *ADDED_TUNE_COMMANDS),
+            _sentences(TEST_COMMANDS),
             "command",
         ),
         (set(TUNE_CHAT + TUNE_EXTRA_CHAT), set(TEST_CHAT), "chat"),

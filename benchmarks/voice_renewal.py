@@ -32,13 +32,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-
-def _rss_mb() -> float:
-    with open("/proc/self/status") as status:
-        for line in status:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024
-    raise RuntimeError("no VmRSS in /proc/self/status")
+from benchmarks.rss import rss_mb  # noqa: E402
 
 
 async def _hear(pcm_path: Path, renew_after_s: float) -> dict[str, Any]:
@@ -53,7 +47,7 @@ async def _hear(pcm_path: Path, renew_after_s: float) -> dict[str, Any]:
     audio_s = len(pcm) / 32000
     voice = parse_config(f"[voice.asr]\nrenew_after_s = {renew_after_s}\n", source="--renew").voice
     matcher = IntentMatcher(DEFAULT_COMMANDS, language="en")
-    rss_imports = _rss_mb()
+    rss_imports = rss_mb()
     samples: list[tuple[float, float]] = []
     built: list[Recognizer] = []
     renewals = 0
@@ -65,7 +59,7 @@ async def _hear(pcm_path: Path, renew_after_s: float) -> dict[str, Any]:
     async def on_heard(h: Heard) -> None:
         nonlocal renewals
         renewals = built[-1].renewals if built else 0
-        samples.append((round(h.pos_final, 1), round(_rss_mb(), 1)))
+        samples.append((round(h.pos_final, 1), round(rss_mb(), 1)))
         if len(samples) % 25 == 0:
             print(
                 f"  {renew_after_s:g}: {len(samples)} utterances, {h.pos_final:.0f} of {audio_s:.0f} s", file=sys.stderr
@@ -85,7 +79,7 @@ async def _hear(pcm_path: Path, renew_after_s: float) -> dict[str, Any]:
             "first_utterance": rss[0] if rss else None,
             "p50": float(np.median(rss)) if rss else None,
             "max": max(rss, default=None),
-            "end": round(_rss_mb(), 1),
+            "end": round(rss_mb(), 1),
         },
         "utterances": len(samples),
         "renewals": renewals,

@@ -18,11 +18,8 @@ def test_the_splits_share_no_sentence_voice_or_babble_text() -> None:
 @pytest.mark.parametrize("split", ["tune", "test"])
 def test_every_command_sentence_is_its_command_by_the_default_rule(split: str) -> None:
     commands = voice_corpus.TUNE_COMMANDS if split == "tune" else voice_corpus.TEST_COMMANDS
-    extra = {**voice_corpus.TUNE_EXTRA_COMMANDS} if split == "tune" else {}
-    if split == "tune":
-        for name, sentences in voice_corpus.TUNE_CALL_COMMANDS.items():
-            extra[name] = [*extra.get(name, []), *sentences]
-    for name, sentences in [*commands.items(), *extra.items()]:
+    extra = [p for table in voice_corpus.ADDED_TUNE_COMMANDS for p in table.items()] if split == "tune" else []
+    for name, sentences in [*commands.items(), *extra]:
         for text in sentences:
             intent = MATCHER.match(text)
             assert intent.command is not None and intent.command.name == name, (split, text)
