@@ -120,8 +120,9 @@ def _voice(midi: int, n: int, harmonics: Sequence[float], vibrato: float, attack
     # Vibrato as phase modulation: integrate the wobbling frequency.
     freq = _hz(midi + vibrato * np.sin(2 * np.pi * 5.0 * t) * np.clip(t / 0.25, 0, 1))
     phase = 2 * np.pi * np.cumsum(freq) / RATE
-    wave_ = sum(a * np.sin((k + 1) * phase) for k, a in enumerate(harmonics))
-    return wave_ * _envelope(n, attack, release)
+    wave_: np.ndarray = sum((a * np.sin((k + 1) * phase) for k, a in enumerate(harmonics)), np.zeros(n))
+    shaped: np.ndarray = wave_ * _envelope(n, attack, release)
+    return shaped
 
 
 def _line(
@@ -174,7 +175,8 @@ def render(tune: Tune) -> np.ndarray:
     fade = int(0.05 * RATE)
     mix[-fade:] *= np.linspace(1.0, 0.0, fade)
     mix *= 0.8 / np.max(np.abs(mix))
-    return np.round(mix * 32767).astype("<i2")
+    samples: np.ndarray = np.round(mix * 32767).astype("<i2")
+    return samples
 
 
 def wav_bytes(samples: np.ndarray) -> bytes:
