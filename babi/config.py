@@ -502,6 +502,11 @@ class AsrConfig(Section):
     decoded this much audio: its decoding graph cache grows (RSS), and a fresh one
     expands it again (CPU): at every utterance (0.5) half the CPU; never (0) 94 MB more than 10
     at the median (docs/voice.md, "Memory"; vosk then renews after about 10 minutes)."""
+    batch_ms: Annotated[int, Field(ge=0, le=2_000)] = 240
+    """Audio sent at a time to the recognizers read only at the end of an utterance (the
+    free one, the cleaned audio's grammar; the grammar recognizer whose partials end a
+    command hears every frame): in real time a frame at a time cost the free one 20 %
+    more CPU than 240 ms batches (docs/voice.md, "Seventh round"); 0: every frame."""
     command_end_silence_ms: Annotated[int, Field(ge=0, le=10_000)] = 150
     """When the grammar partial is a whole command sentence, end the utterance after this
     much silence (as the VAD counts it: about 90 ms after the true end of speech)

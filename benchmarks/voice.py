@@ -15,7 +15,9 @@ others. Figures:
   command and condition (all commands: ``--paced-per-cell 0``);
 - determinism: ``--determinism N`` clips, each heard 10 times in shuffled order, fast
   and paced, must give one result each;
-- CPU while speech streams and in silence, RSS while recognizing.
+- CPU while speech streams: the paced clips one `babi listen` each (a front end built
+  per clip), and the same clips heard end to end as one paced stream (one front end, as
+  the daemon's microphone input has); CPU in silence, RSS while recognizing.
 
     python benchmarks/voice.py --split tune --fast            # accuracy only, both splits cached
     python benchmarks/voice.py --split test --json            # the reported figures
@@ -105,9 +107,16 @@ DECISION_KNOBS = (
 )
 """The `[voice.decision]` settings the command line can override."""
 
-ASR_KNOBS = ("command_end_silence_ms", "continued_end_silence_ms", "command_stable_ms", "max_active", "renew_after_s")
+ASR_KNOBS = (
+    "command_end_silence_ms",
+    "continued_end_silence_ms",
+    "command_stable_ms",
+    "max_active",
+    "renew_after_s",
+    "batch_ms",
+)
 """The `[voice.asr]` settings the command line can override: endpointing, the decoder's
-search, how often recognizers are renewed."""
+search, how often recognizers are renewed, how the free recognizer is fed."""
 
 
 def _toml_lines(args: argparse.Namespace, names: Iterable[str]) -> str:
@@ -339,6 +348,7 @@ async def run_paced(
                 if bar is not None:
                     bar.update(1)
             figures["cpu_per_audio_s_speech"] = round((time.process_time() - cpu0) / max(audio_s, 1e-9), 4)
+            figures["stream"] = await _stream(config, daemon, Path(tmp), items)
             figures["idle"] = await _idle(config, daemon, Path(tmp), args.idle_seconds)
         finally:
             if bar is not None:
@@ -373,6 +383,26 @@ async def _clocks_after(seconds: float) -> tuple[float, float]:
     """(wall, process CPU) once `seconds` have passed."""
     await asyncio.sleep(seconds)
     return time.perf_counter(), time.process_time()
+
+
+async def _stream(config: Any, daemon: Any, tmp: Path, items: list[Item]) -> dict[str, Any]:
+    """CPU of the whole process per second of the paced clips heard end to end as one
+    stream through the daemon path: one front end hears them all, as the daemon's
+    microphone input does, where one `babi listen` per clip builds a front end (three
+    recognizers, each expanding its graph again) for every clip."""
+    wav = tmp / "stream.wav"
+    pcm = b"".join(item.pcm for item in items)
+    _write_wav(wav, pcm)
+    cpu0 = time.process_time()
+    records, dropped = await _daemon_listen(daemon, config, wav)
+    audio_s = len(pcm) / 32000
+    return {
+        "audio_s": round(audio_s, 1),
+        "cpu_per_audio_s": round((time.process_time() - cpu0) / max(audio_s, 1e-9), 4),
+        "utterances": len(records),
+        "commands": sum(r["intent"] == "command" for r in records),
+        "dropped": dropped,
+    }
 
 
 async def _idle(config: Any, daemon: Any, tmp: Path, seconds: float) -> dict[str, Any]:
@@ -640,7 +670,7 @@ def print_table(s: dict[str, Any]) -> None:
         )
     for key in ("audio_wait_commands", "decision_latency_commands", "first_code_latency_commands"):
         print(f"{key}: {s[key]}")
-    for key in ("paced", "determinism", "cpu_per_audio_s_speech", "daemon_rss_mb", "idle"):
+    for key in ("paced", "determinism", "cpu_per_audio_s_speech", "stream", "daemon_rss_mb", "idle"):
         if key in s:
             print(f"{key}: {s[key]}")
 
@@ -688,6 +718,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--command-stable-ms", type=int)
     parser.add_argument("--max-active", type=int, help="the decoder's --max-active (the model's own: 3000)")
     parser.add_argument("--renew-after-s", type=float, help="fresh recognizers after this much audio")
+    parser.add_argument(
+        "--batch-ms", type=int, help="audio sent at a time to the recognizers read at the end (0: every frame)"
+    )
     args = parser.parse_args(argv)
     if args.rss_child:
         print(json.dumps(asyncio.run(_rss_child(Path(args.rss_child)))))

@@ -348,6 +348,34 @@ def _trim_heap() -> None:
         trim(0)
 
 
+class _Batch:
+    """Audio gathered for a recognizer whose result is read only at the end of an
+    utterance (the free one, the cleaned audio's grammar). Fed one 30 ms frame at a time
+    in real time, the free recognizer cost 0.156 s of CPU per second of audio, in 240 ms
+    batches 0.130, as much as unpaced (docs/voice.md, "Seventh round"). Batches are
+    counted in bytes, never in time, so a clip decodes alike paced or fast."""
+
+    def __init__(self, size: int) -> None:
+        self.size = size
+        self._parts: list[bytes] = []
+        self._bytes = 0
+
+    def add(self, pcm: bytes) -> bytes | None:
+        """`pcm` added; the batch once it is full, else None."""
+        self._parts.append(pcm)
+        self._bytes += len(pcm)
+        return self.take() if self._bytes >= self.size else None
+
+    def take(self) -> bytes:
+        pcm = b"".join(self._parts)
+        self.clear()
+        return pcm
+
+    def clear(self) -> None:
+        self._parts.clear()
+        self._bytes = 0
+
+
 @dataclass(slots=True)
 class RecognizerStats:
     frames: int = 0
@@ -392,6 +420,9 @@ class Recognizer:
         self._grammar_cleaned: _Stream | None = None
         self._free: _Stream | None = None
         self._side_pending: list[asyncio.Future[Any]] = []
+        size = 2 * config.sample_rate * config.batch_ms // 1000
+        self._free_batch = _Batch(size)
+        self._cleaned_batch = _Batch(size)
         self._stats_lock = threading.Lock()
         self._dirty = False
 
@@ -415,6 +446,8 @@ class Recognizer:
                 executor.shutdown(wait=False, cancel_futures=True)
         self._lead_executor = self._side_executor = None
         self._side_pending.clear()
+        self._free_batch.clear()
+        self._cleaned_batch.clear()
         self._grammar = self._grammar_cleaned = self._free = None
 
     def _build(self, path: Path) -> None:
@@ -450,13 +483,13 @@ class Recognizer:
             with self._stats_lock:
                 self.stats.busy_s += dt
 
-    def _accept_lead(self, pcm: bytes, cleaned: bytes) -> str:
+    def _accept_lead(self, pcm: bytes, cleaned: bytes | None) -> str:
         lead = self._lead
         second = self._grammar_cleaned
 
         def accept() -> str:
             lead.accept(pcm)
-            if second is not None:
+            if second is not None and cleaned:
                 second.accept(cleaned)
             return lead.partial()
 
@@ -479,16 +512,20 @@ class Recognizer:
         pcm = self._dither.add(pcm, noise)
         free_pcm = pcm if free_pcm is None else self._dither.add(free_pcm, noise)
         if self._side_executor is not None and self._free is not None:
-            loop = asyncio.get_running_loop()
-            self._side_pending.append(
-                loop.run_in_executor(self._side_executor, self._timed, self._free.accept, free_pcm)
-            )
+            self._send_free(self._free_batch.add(free_pcm))
         elif self._grammar is None:
             pcm = free_pcm
-        partial: str = await self._call(self._accept_lead, pcm, free_pcm)
+        cleaned = self._cleaned_batch.add(free_pcm) if self._grammar_cleaned is not None else None
+        partial: str = await self._call(self._accept_lead, pcm, cleaned)
         self.stats.frames += 1
         self.stats.audio_s += len(pcm) / (2 * self.config.sample_rate)
         return partial
+
+    def _send_free(self, pcm: bytes | None) -> None:
+        if not pcm or self._free is None or self._side_executor is None:
+            return
+        loop = asyncio.get_running_loop()
+        self._side_pending.append(loop.run_in_executor(self._side_executor, self._timed, self._free.accept, pcm))
 
     async def _drain_side(self) -> None:
         pending, self._side_pending = self._side_pending, []
@@ -516,8 +553,11 @@ class Recognizer:
         if self._grammar is None:
             return [], []
         grammar, second = self._grammar, self._grammar_cleaned
+        rest = self._cleaned_batch.take()
 
         def final() -> tuple[list[Alternative], list[Alternative]]:
+            if second is not None and rest:
+                second.accept(rest)
             return grammar.final(), second.final() if second is not None else []
 
         readings: tuple[list[Alternative], list[Alternative]] = await self._call(self._timed, final)
@@ -539,6 +579,7 @@ class Recognizer:
             done = loop.create_future()
             done.set_result(None)
         else:
+            self._send_free(self._free_batch.take())
             stream = self._free
 
             def final() -> str:
@@ -578,6 +619,8 @@ class Recognizer:
     async def reset(self) -> None:
         """Drop the current utterance unheard."""
         self._dirty = False
+        self._free_batch.clear()
+        self._cleaned_batch.clear()
         if self._grammar is not None:
             await self._call(self._grammar.reset)
         if self._grammar_cleaned is not None:

@@ -11,7 +11,7 @@ import pytest
 from babi.errors import ConfigError, ModelError
 from babi.voice.asr import AsrConfig, AsrMode, Recognizer, decoding_dir, load_model
 
-from .support import clip, contains_command, needs_espeak, word_overlap
+from .support import Clip, clip, contains_command, needs_espeak, word_overlap
 
 pytestmark = needs_espeak
 
@@ -143,6 +143,8 @@ def test_renewal_and_command_silence_settings_are_checked() -> None:
         AsrConfig(renew_after_s=-1)
     with pytest.raises(ConfigError, match="voice.asr.command_end_silence_ms: must be 0..10000"):
         AsrConfig(command_end_silence_ms=-5)
+    with pytest.raises(ConfigError, match="voice.asr.batch_ms: must be 0..2000"):
+        AsrConfig(batch_ms=5000)
 
 
 async def test_the_cleaned_grammar_hears_the_cleaned_audio_beside_the_raw(model_path: Path) -> None:
@@ -229,3 +231,48 @@ async def test_a_dropped_utterance_leaves_nothing_behind(model_path: Path, mode:
         again = await readings(rec)
         assert rec.renewals == 0
     assert after_noise == alone == again
+
+
+def _shorter_than_a_batch(c: Clip) -> bytes:
+    """The clip cut 0.4 s after its speech, under the tests' 2 s batch."""
+    pcm = c.pcm[: 2 * int((c.speech_end + 0.4) * 16000)]
+    assert len(pcm) < 2 * 16000 * 2
+    return pcm
+
+
+async def test_the_free_recognizer_hears_its_last_batch_at_the_end(model_path: Path) -> None:
+    """The free recognizer is sent audio in batches (`batch_ms`); with a batch longer
+    than the clip everything it hears is sent when the utterance closes."""
+    config = AsrConfig(model_path=model_path, mode="both", batch_ms=2000)
+    pcm = _shorter_than_a_batch(clip("are you happy", "en-gb", 170))
+    async with Recognizer(config, list(PHRASES)) as rec:
+        _, text = await recognize(rec, pcm)
+    assert text == "are you happy"
+
+
+async def test_the_cleaned_grammar_hears_its_last_batch_at_the_end(model_path: Path) -> None:
+    pcm = _shorter_than_a_batch(clip("come on", "en-us", 160))
+    config = AsrConfig(model_path=model_path, mode="grammar", batch_ms=2000)
+    async with Recognizer(config, list(PHRASES), alternatives=5, cleaned_grammar=True) as rec:
+        for i in range(0, len(pcm), 960):
+            await rec.accept(pcm[i : i + 960])
+        raw, cleaned = await rec.finish_grammars()
+    assert raw[0].text == cleaned[0].text == "come on"
+
+
+async def test_a_dropped_utterance_leaves_no_batched_audio_behind(model_path: Path) -> None:
+    config = AsrConfig(model_path=model_path, mode="both", batch_ms=2000, renew_after_s=0)
+    chat = _shorter_than_a_batch(clip("are you happy", "en-gb", 170))
+
+    async def free_text(rec: Recognizer) -> str | None:
+        for i in range(0, len(chat), 960):
+            await rec.accept(chat[i : i + 960])
+        return (await rec.finish()).free_text
+
+    async with Recognizer(config, list(PHRASES)) as rec:
+        await rec.accept(_shorter_than_a_batch(clip("dance", "en-us", 160)))
+        await rec.reset()
+        after_reset = await free_text(rec)
+    async with Recognizer(config, list(PHRASES)) as rec:
+        alone = await free_text(rec)
+    assert after_reset == alone == "are you happy"
