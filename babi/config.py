@@ -500,7 +500,7 @@ class AsrConfig(Section):
     renew_after_s: Annotated[float, Field(ge=0, le=86_400, allow_inf_nan=False)] = 10.0
     """Replace each KaldiRecognizer with a fresh one, between utterances, once it has
     decoded this much audio: its decoding graph cache grows (RSS), and a fresh one
-    expands it again (CPU): at every utterance (0.5) half the CPU; never (0) 94 MB more than 10
+    expands it again (CPU): at every utterance (0.5) half the CPU; never (0) about 100 MB more than 10
     at the median (docs/voice.md, "Memory"; vosk then renews after about 10 minutes)."""
     batch_ms: Annotated[int, Field(ge=0, le=2_000)] = 240
     """Audio sent at a time to the recognizers read only at the end of an utterance (the

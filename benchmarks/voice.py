@@ -116,7 +116,7 @@ ASR_KNOBS = (
     "batch_ms",
 )
 """The `[voice.asr]` settings the command line can override: endpointing, the decoder's
-search, how often recognizers are renewed, how the free recognizer is fed."""
+search, how often recognizers are renewed, how the recognizers read at the end are fed."""
 
 
 def _toml_lines(args: argparse.Namespace, names: Iterable[str]) -> str:

@@ -425,6 +425,7 @@ class Recognizer:
         self._cleaned_batch = _Batch(size)
         self._stats_lock = threading.Lock()
         self._dirty = False
+        self._closed_renewals = 0
 
     async def __aenter__(self) -> Self:
         path = resolve_model_path(self.config.model_path, self.config.lang)
@@ -448,6 +449,7 @@ class Recognizer:
         self._side_pending.clear()
         self._free_batch.clear()
         self._cleaned_batch.clear()
+        self._closed_renewals = self.renewals
         self._grammar = self._grammar_cleaned = self._free = None
 
     def _build(self, path: Path) -> None:
@@ -645,5 +647,6 @@ class Recognizer:
 
     @property
     def renewals(self) -> int:
-        """How many times a KaldiRecognizer was replaced by a fresh one."""
-        return sum(s.renewals for s in (self._grammar, self._grammar_cleaned, self._free) if s is not None)
+        """How many times a KaldiRecognizer was replaced by a fresh one, also once closed."""
+        streams = (self._grammar, self._grammar_cleaned, self._free)
+        return self._closed_renewals + sum(s.renewals for s in streams if s is not None)

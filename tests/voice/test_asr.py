@@ -128,6 +128,7 @@ async def test_worn_recognizers_are_renewed_between_utterances_and_keep_working(
         await rec.reset()  # queued behind the last renewal on each worker
         # Renewed after each of the four utterances, not after the 0.3 s one dropped.
         assert rec.renewals == 4 * (2 if mode == "both" else 1)
+    assert rec.renewals == 4 * (2 if mode == "both" else 1), "the count is kept once closed"
     assert texts == ["open", "close", "sing", "come on"]
 
 
