@@ -205,6 +205,7 @@ class VoiceFrontEnd:
             "continued_end_silence_ms": self.asr_config.continued_end_silence_ms,
             "command_stable_ms": self.asr_config.command_stable_ms,
             "max_active": self.asr_config.max_active,
+            "batch_ms": self.asr_config.batch_ms,
             "language": self.matcher.language,
         }
 

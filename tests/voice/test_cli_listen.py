@@ -135,7 +135,7 @@ def test_standalone_builds_the_front_end_of_the_config_file(tmp_path: Path) -> N
     """`--standalone --config FILE`: the file's [voice] settings and its own commands."""
     config = tmp_path / "babi.toml"
     config.write_text(
-        "[voice]\nnoise_suppression = 2\n[voice.decision]\nsink_words = 500\n"
+        "[voice]\nnoise_suppression = 2\n[voice.asr]\nbatch_ms = 120\n[voice.decision]\nsink_words = 500\n"
         '[commands.wave]\nphrases = ["wave hello"]\nmotion = "nod"\n'
     )
     path = tmp_path / "wave.wav"
@@ -149,3 +149,4 @@ def test_standalone_builds_the_front_end_of_the_config_file(tmp_path: Path) -> N
     records = [json.loads(line) for line in out.stdout.decode().splitlines()]
     assert [(r["intent"], r["command"]) for r in records] == [("command", "wave"), ("command", "come_on")]
     assert records[0]["settings"]["noise_suppression"] == 2 and records[0]["settings"]["sink_words"] == 500
+    assert records[0]["settings"]["batch_ms"] == 120
